@@ -1,0 +1,463 @@
+"""The finger: three joints, four movements, forward kinematics and Jacobian.
+
+The chain (MODEL.md, paper eqs. (6)-(9))::
+
+    T = J_abd(theta1) Tz(-c2) J_fe(theta2) Tz(L1) J_fe(theta3) Tz(L2) J_fe(theta4) Tz(L3)
+
+Frame 0 sits at the centre of the MCP head, +z along the metacarpal (the
+straight finger extends along +z), +y toward the palm (flexion is positive),
+x = y cross z. Lengths in mm, angles in rad.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import _kernels
+from ._validation import CondyleError, as_angles, as_finite_array
+from .joint import ABDUCTION, FLEXION, EllipticJoint, _transform, ellipse_contact
+
+__all__ = [
+    "FRAME_NAMES",
+    "JOINT_NAMES",
+    "LANDMARK_NAMES",
+    "PAPER_ELLIPTIC_PARAMETERS",
+    "PAPER_LIMITS_DEG",
+    "PAPER_PARAMETERS",
+    "Finger",
+]
+
+#: The paper's 12 parameters in its order (mm).
+PARAMETER_NAMES = ("a1", "c1", "c2", "b2", "b4", "c4", "c5", "b5", "L0", "L1", "L2", "L3")
+#: The paper's simulation values (every joint a circle).
+PAPER_PARAMETERS = (3.0, 3.0, 7.0, 7.0, 3.0, 3.0, 3.0, 3.0, 90.0, 35.0, 25.0, 20.0)
+#: An elliptic set from the same work.
+PAPER_ELLIPTIC_PARAMETERS = (5.0, 2.5, 10.0, 5.0, 2.5, 5.0, 5.0, 2.5, 90.0, 35.0, 25.0, 20.0)
+#: Joint ranges of the paper's workspace, degrees: theta1..theta4.
+PAPER_LIMITS_DEG = ((-50.0, 50.0), (0.0, 90.0), (0.0, 90.0), (0.0, 90.0))
+#: The paper's PIP-DIP coupling ratio (theta3 = alpha * theta4).
+PAPER_ALPHA = 7.0
+
+#: The four movements, in the order of the angle vector.
+JOINT_NAMES = ("mcp_abduction", "mcp_flexion", "pip_flexion", "dip_flexion")
+#: The frames returned by :meth:`Finger.frames`, in order.
+FRAME_NAMES = (
+    "base",  # frame 0, the MCP head's centre
+    "abduction",  # after J_abd(theta1): the Ad/Ab contact point
+    "mcp_centre",  # after Tz(-c2): the MCP F/E ellipse's centre
+    "proximal",  # after J_fe(theta2): base of the proximal phalanx
+    "pip_centre",  # after Tz(L1): the PIP ellipse's centre
+    "intermediate",  # after J_fe(theta3): base of the intermediate phalanx
+    "dip_centre",  # after Tz(L2): the DIP ellipse's centre
+    "distal",  # after J_fe(theta4): base of the distal phalanx
+    "tip",  # after Tz(L3): the fingertip
+)
+#: The points a capture system reports, as returned by :meth:`Finger.landmarks`.
+LANDMARK_NAMES = ("metacarpal_base", "mcp", "pip", "dip", "tip")
+
+_JOINT_FIELDS = ("abduction", "mcp", "pip", "dip")
+_BONE_FIELDS = ("metacarpal", "proximal", "intermediate", "distal")
+
+
+def _translation_z(length, shape):
+    T = np.zeros((*shape, 4, 4))
+    T[..., 0, 0] = T[..., 1, 1] = T[..., 2, 2] = T[..., 3, 3] = 1.0
+    T[..., 2, 3] = length
+    return T
+
+
+@dataclass(frozen=True, eq=False)
+class Finger:
+    """A finger of three elliptic joints and four movements.
+
+    Parameters
+    ----------
+    abduction : EllipticJoint
+        MCP Ad/Ab (plane ``"abduction"``): semi-axes a1 (across, x), c1 (along, z).
+    mcp : EllipticJoint
+        MCP F/E (plane ``"flexion"``): b2 (across, y), c2 (along, z). The chain
+        shifts back by c2 after Ad/Ab, to this ellipse's centre.
+    pip : EllipticJoint
+        PIP F/E: b4 (across), c4 (along).
+    dip : EllipticJoint
+        DIP F/E: b5 (across), c5 (along).
+    metacarpal, proximal, intermediate, distal : float
+        Bone lengths L0..L3, mm. L0 only draws the metacarpal (and places the
+        metacarpal-base landmark at (0, 0, -L0)).
+    alpha : float
+        PIP-DIP coupling ratio for unloaded flexion, ``theta3 = alpha * theta4``.
+    limits : array_like, shape (4, 2)
+        Joint limits ``[min, max]`` per movement, rad. Default: the paper's
+        ranges (theta1 in [-50, 50] degrees, the others in [0, 90] degrees).
+
+    Examples
+    --------
+    >>> finger = Finger.paper()
+    >>> finger.fk([0.0, 0.0, 0.0, 0.0])
+    array([ 0.,  0., 89.])
+    >>> np.round(finger.fk(np.radians([10, -10, 20, 30])), 10)
+    array([14.3356234 , 12.35304054, 81.30136037])
+    >>> finger.to_paper()
+    array([ 3.,  3.,  7.,  7.,  3.,  3.,  3.,  3., 90., 35., 25., 20.])
+    """
+
+    abduction: EllipticJoint
+    mcp: EllipticJoint
+    pip: EllipticJoint
+    dip: EllipticJoint
+    metacarpal: float
+    proximal: float
+    intermediate: float
+    distal: float
+    alpha: float = PAPER_ALPHA
+    limits: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.radians(np.array(PAPER_LIMITS_DEG))
+    )
+
+    def __post_init__(self):
+        planes = (ABDUCTION, FLEXION, FLEXION, FLEXION)
+        for field, plane in zip(_JOINT_FIELDS, planes, strict=True):
+            joint = getattr(self, field)
+            if not isinstance(joint, EllipticJoint):
+                raise CondyleError(
+                    f"Expected `{field}` to be an EllipticJoint, got {type(joint).__name__}."
+                )
+            if joint.plane != plane:
+                raise CondyleError(
+                    f"Expected `{field}` to be a {plane} joint, got plane {joint.plane!r}."
+                )
+        for field in _BONE_FIELDS:
+            value = getattr(self, field)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise CondyleError(f"Expected `{field}` length to be a number, got {value!r}.") from None
+            if not np.isfinite(value) or value <= 0:
+                raise CondyleError(
+                    f"Expected `{field}` length to be finite and positive, got {value!r}."
+                )
+            object.__setattr__(self, field, value)
+        try:
+            alpha = float(self.alpha)
+        except (TypeError, ValueError):
+            raise CondyleError(f"Expected `alpha` to be a number, got {self.alpha!r}.") from None
+        if not np.isfinite(alpha) or alpha <= 0:
+            raise CondyleError(f"Expected `alpha` to be finite and positive, got {alpha!r}.")
+        object.__setattr__(self, "alpha", alpha)
+        limits = as_finite_array(self.limits, "limits").copy()
+        if limits.shape != (4, 2):
+            raise CondyleError(f"Expected `limits` to have shape (4, 2), got {limits.shape}.")
+        for k in range(4):
+            if not limits[k, 0] < limits[k, 1]:
+                raise CondyleError(
+                    f"Expected `limits` of {JOINT_NAMES[k]} to be ordered (min < max), "
+                    f"got [{limits[k, 0]!r}, {limits[k, 1]!r}] rad."
+                )
+        limits.setflags(write=False)
+        object.__setattr__(self, "limits", limits)
+        params = self.to_paper()
+        params.setflags(write=False)
+        object.__setattr__(self, "_params", params)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_paper(cls, parameters, alpha=PAPER_ALPHA, limits=None):
+        """Build a finger from the paper's 12-vector.
+
+        Parameters
+        ----------
+        parameters : array_like, shape (12,)
+            ``a1 c1 c2 b2 b4 c4 c5 b5 L0 L1 L2 L3``, mm (the paper's order;
+            ``a`` is the semi-axis on x, ``b`` on y, ``c`` on z).
+        alpha : float
+            PIP-DIP coupling ratio.
+        limits : array_like, shape (4, 2), optional
+            Joint limits, rad; default the paper's.
+
+        Examples
+        --------
+        >>> Finger.from_paper([5, 2.5, 10, 5, 2.5, 5, 5, 2.5, 90, 35, 25, 20]).pip
+        EllipticJoint(plane='flexion', across=2.5, along=5.0)
+        """
+        p = np.asarray(parameters, dtype=float)
+        if p.shape != (12,):
+            raise CondyleError(f"Expected `parameters` to have shape (12,), got {p.shape}.")
+        a1, c1, c2, b2, b4, c4, c5, b5, L0, L1, L2, L3 = (float(v) for v in p)
+        kwargs = {} if limits is None else {"limits": limits}
+
+        def joint(field, plane, across, along, names):
+            try:
+                return EllipticJoint(plane, across, along)
+            except CondyleError as exc:
+                raise CondyleError(f"Bad semi-axes {names} of `{field}`: {exc}") from None
+
+        return cls(
+            abduction=joint("abduction", ABDUCTION, a1, c1, "(a1, c1)"),
+            mcp=joint("mcp", FLEXION, b2, c2, "(b2, c2)"),
+            pip=joint("pip", FLEXION, b4, c4, "(b4, c4)"),
+            dip=joint("dip", FLEXION, b5, c5, "(b5, c5)"),
+            metacarpal=L0,
+            proximal=L1,
+            intermediate=L2,
+            distal=L3,
+            alpha=alpha,
+            **kwargs,
+        )
+
+    @classmethod
+    def paper(cls):
+        """The paper's simulation finger: every joint a circle, alpha = 7."""
+        return cls.from_paper(PAPER_PARAMETERS)
+
+    @classmethod
+    def paper_elliptic(cls):
+        """The elliptic parameter set from the same work, alpha = 7."""
+        return cls.from_paper(PAPER_ELLIPTIC_PARAMETERS)
+
+    def to_paper(self):
+        """The paper's 12-vector ``a1 c1 c2 b2 b4 c4 c5 b5 L0 L1 L2 L3`` (mm), shape (12,)."""
+        return np.array(
+            [
+                self.abduction.across,
+                self.abduction.along,
+                self.mcp.along,
+                self.mcp.across,
+                self.pip.across,
+                self.pip.along,
+                self.dip.along,
+                self.dip.across,
+                self.metacarpal,
+                self.proximal,
+                self.intermediate,
+                self.distal,
+            ]
+        )
+
+    def replace(self, **changes):
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def circular(self):
+        """The same finger with every joint made a circle of radius ``along``.
+
+        The MCP F/E radius stays c2, so the chain's shift back to the MCP
+        centre is unchanged.
+        """
+        return self.replace(**{f: getattr(self, f).circular() for f in _JOINT_FIELDS})
+
+    @property
+    def is_circular(self):
+        """True when every joint is a circle (an ordinary revolute chain)."""
+        return all(getattr(self, f).is_circle for f in _JOINT_FIELDS)
+
+    @property
+    def length(self):
+        """Length of the straight finger from the MCP centre to the tip, mm."""
+        return float(self.fk(np.zeros(4))[2])
+
+    def __eq__(self, other):
+        if not isinstance(other, Finger):
+            return NotImplemented
+        return (
+            np.array_equal(self.to_paper(), other.to_paper())
+            and self.alpha == other.alpha
+            and np.array_equal(self.limits, other.limits)
+        )
+
+    def __hash__(self):
+        return hash((tuple(self.to_paper()), self.alpha, self.limits.tobytes()))
+
+    def __repr__(self):
+        p = ", ".join(f"{n}={v:g}" for n, v in zip(PARAMETER_NAMES, self.to_paper(), strict=True))
+        return f"Finger({p}, alpha={self.alpha:g})"
+
+    # ------------------------------------------------------------------ files
+    @classmethod
+    def from_file(cls, path):
+        """Read a finger from a TOML file (see :mod:`condyle.fingerfile`)."""
+        from .fingerfile import read_finger
+
+        return read_finger(path)
+
+    def to_file(self, path):
+        """Write the finger to a readable TOML file; :meth:`from_file` reads it back exactly."""
+        from .fingerfile import write_finger
+
+        write_finger(self, path)
+        return Path(path)
+
+    # ------------------------------------------------------------------ coupling and limits
+    def couple(self, theta1, theta2, theta3):
+        """Full angles from the independent ones under the PIP-DIP coupling.
+
+        Parameters
+        ----------
+        theta1, theta2, theta3 : array_like, shape (...)
+            MCP Ad/Ab, MCP F/E and PIP F/E angles, rad (broadcast together).
+
+        Returns
+        -------
+        ndarray, shape (..., 4)
+            ``(theta1, theta2, theta3, theta3 / alpha)``, rad.
+
+        Examples
+        --------
+        >>> Finger.paper().couple(0.0, 0.5, 0.7)
+        array([0. , 0.5, 0.7, 0.1])
+        """
+        t1, t2, t3 = np.broadcast_arrays(
+            *(as_finite_array(t, n) for t, n in ((theta1, "theta1"), (theta2, "theta2"),
+                                                 (theta3, "theta3")))
+        )
+        return np.stack([t1, t2, t3, t3 / self.alpha], axis=-1)
+
+    @property
+    def coupled_limits(self):
+        """Limits ``(3, 2)`` rad of (theta1, theta2, theta3) with theta4 = theta3 / alpha in range.
+
+        Raises
+        ------
+        CondyleError
+            If no coupled pose lies within the PIP and DIP limits.
+        """
+        lo3 = max(self.limits[2, 0], self.alpha * self.limits[3, 0])
+        hi3 = min(self.limits[2, 1], self.alpha * self.limits[3, 1])
+        if not lo3 <= hi3:
+            raise CondyleError(
+                f"No coupled pose with alpha={self.alpha:g} lies within the PIP and DIP limits."
+            )
+        return np.array([self.limits[0], self.limits[1], [lo3, hi3]])
+
+    def within_limits(self, theta, tol=0.0):
+        """Whether angles ``(..., 4)`` rad lie within the joint limits (``tol`` rad of slack)."""
+        theta = as_angles(theta)
+        return np.all((theta >= self.limits[:, 0] - tol) & (theta <= self.limits[:, 1] + tol),
+                      axis=-1)
+
+    def clip(self, theta):
+        """Angles ``(..., 4)`` clipped into the joint limits, rad."""
+        theta = as_angles(theta)
+        return np.clip(theta, self.limits[:, 0], self.limits[:, 1])
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, theta, *, degrees=False):
+        """Fingertip position (paper eq. (9)).
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 4)
+            Joint angles theta1..theta4, rad (degrees with ``degrees=True``).
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            Fingertip in frame 0, mm.
+
+        Examples
+        --------
+        >>> np.round(Finger.paper().fk([[0, 0, 0, 0], [10, -10, 20, 30]], degrees=True), 6)
+        array([[ 0.      ,  0.      , 89.      ],
+               [14.335623, 12.353041, 81.30136 ]])
+        """
+        theta = as_angles(theta)
+        if degrees:
+            theta = np.radians(theta)
+        return _kernels.fingertip(self._params, theta)
+
+    def jacobian(self, theta, *, return_tip=False):
+        """Analytic fingertip Jacobian.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 4)
+            Joint angles, rad.
+        return_tip : bool
+            Also return the fingertip ``(..., 3)`` mm, computed in the same pass.
+
+        Returns
+        -------
+        ndarray, shape (..., 3, 4)
+            ``d tip_i / d theta_j``, mm/rad.
+
+        Examples
+        --------
+        >>> np.round(Finger.paper().jacobian(np.zeros(4)), 9)
+        array([[89.,  0.,  0.,  0.],
+               [ 0., 89., 48., 23.],
+               [ 0.,  0.,  0.,  0.]])
+        """
+        theta = as_angles(theta)
+        tip, jac = _kernels.fingertip_and_jacobian(self._params, theta)
+        return (jac, tip) if return_tip else jac
+
+    def frames(self, theta):
+        """Every frame of the chain, as transforms to frame 0.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 4)
+            Joint angles, rad.
+
+        Returns
+        -------
+        ndarray, shape (..., 9, 4, 4)
+            One frame per entry of :data:`FRAME_NAMES` (frame 0 first, the
+            fingertip last).
+        """
+        theta = as_angles(theta)
+        batch = theta.shape[:-1]
+        parts = [
+            self.abduction,
+            -self.mcp.along,
+            self.mcp,
+            self.proximal,
+            self.pip,
+            self.intermediate,
+            self.dip,
+            self.distal,
+        ]
+        out = np.empty((*batch, len(FRAME_NAMES), 4, 4))
+        current = _translation_z(0.0, batch)
+        out[..., 0, :, :] = current
+        k = 0
+        for i, part in enumerate(parts, start=1):
+            if isinstance(part, EllipticJoint):
+                u, z, phi = ellipse_contact(part.across, part.along, theta[..., k])
+                step = _transform(part.plane, u, z, phi)
+                k += 1
+            else:
+                step = _translation_z(part, batch)
+            current = current @ step
+            out[..., i, :, :] = current
+        return out
+
+    def landmarks(self, theta):
+        """The points a motion-capture system reports, in frame 0.
+
+        Parameters
+        ----------
+        theta : array_like, shape (..., 4)
+            Joint angles, rad.
+
+        Returns
+        -------
+        ndarray, shape (..., 5, 3)
+            Metacarpal base (0, 0, -L0), MCP (the origin), PIP and DIP (the
+            centres of their ellipses) and the fingertip, mm
+            (:data:`LANDMARK_NAMES`).
+
+        Examples
+        --------
+        >>> Finger.paper().landmarks(np.zeros(4))[:, 2]
+        array([-90.,   0.,  35.,  63.,  89.])
+        """
+        theta = as_angles(theta)
+        pts = _kernels.landmarks(self._params, theta)
+        out = np.zeros((*theta.shape[:-1], 5, 3))
+        out[..., 0, 2] = -self.metacarpal
+        out[..., 2:, :] = pts
+        return out

@@ -1,0 +1,42 @@
+"""Shared fixtures: the paper's recordings and a few fingers."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import condyle
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _data_dir():
+    env = os.environ.get("CONDYLE_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def data_dir():
+    """The folder of the paper's recordings (``../shared/data`` beside the repository).
+
+    Skips when it is absent, except under CI, where its absence is a failure.
+    """
+    path = _data_dir()
+    if not path.is_dir():
+        if os.environ.get("CI"):
+            pytest.fail(f"data folder {path} is missing under CI")
+        pytest.skip(f"data folder {path} is absent (set CONDYLE_DATA to point at it)")
+    return path
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+@pytest.fixture(params=["paper", "paper_elliptic"])
+def finger(request):
+    return getattr(condyle.Finger, request.param)()
