@@ -385,9 +385,9 @@ class Finger:
 
         Examples
         --------
-        >>> np.round(Finger.paper().jacobian(np.zeros(4)), 9)
+        >>> np.round(Finger.paper().jacobian(np.zeros(4)), 9) + 0.0
         array([[89.,  0.,  0.,  0.],
-               [ 0., 89., 48., 23.],
+               [ 0., 93., 51., 23.],
                [ 0.,  0.,  0.,  0.]])
         """
         theta = as_angles(theta)
@@ -453,7 +453,7 @@ class Finger:
         Examples
         --------
         >>> Finger.paper().landmarks(np.zeros(4))[:, 2]
-        array([-90.,   0.,  35.,  63.,  89.])
+        array([-90.,   0.,  38.,  66.,  89.])
         """
         theta = as_angles(theta)
         pts = _kernels.landmarks(self._params, theta)

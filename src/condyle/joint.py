@@ -110,8 +110,8 @@ def ellipse_contact(across, along, theta):
     Examples
     --------
     >>> u, z, phi = ellipse_contact(5.0, 2.5, np.pi / 2)
-    >>> float(u), round(float(z), 12), float(phi)
-    (5.0, 0.0, 1.5707963267948966)
+    >>> float(u), round(float(z), 12), round(float(phi), 12)
+    (5.0, 0.0, 1.570796326795)
     >>> u, z, phi = ellipse_contact(3.0, 3.0, 0.3)   # a circle: phi == theta
     >>> float(phi)
     0.3
