@@ -4,9 +4,11 @@ Lengths in millimetres, angles in radians (degrees only at the edges, when
 asked for explicitly).
 """
 
+from . import workspace
 from ._validation import CondyleError, DataFileError
 from .finger import FRAME_NAMES, JOINT_NAMES, LANDMARK_NAMES, Finger
 from .joint import EllipticJoint, ellipse_contact, ellipse_contact_derivative
+from .workspace import Workspace, sample_workspace
 
 __version__ = "0.1.0"
 
@@ -18,7 +20,10 @@ __all__ = [
     "DataFileError",
     "EllipticJoint",
     "Finger",
+    "Workspace",
     "__version__",
     "ellipse_contact",
     "ellipse_contact_derivative",
+    "sample_workspace",
+    "workspace",
 ]

@@ -16,10 +16,10 @@ __all__ = [
     "CondyleError",
     "DataFileError",
     "as_angles",
-    "as_points",
-    "as_positive",
     "as_finite_array",
     "as_markers",
+    "as_points",
+    "as_positive",
 ]
 
 
@@ -96,9 +96,8 @@ def as_finite_array(value, name, *, ndim_min=0, last=None, dtype=float):
         )
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise CondyleError(
-            f"Expected `{name}` to be finite, got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}."
-        )
+        index = tuple(int(i) for i in bad)
+        raise CondyleError(f"Expected `{name}` to be finite, got {arr[index]} at index {index}.")
     return arr
 
 
@@ -117,7 +116,8 @@ def as_markers(markers, name="markers", n_markers=None):
     arr = np.asarray(markers, dtype=float)
     if arr.ndim != 3 or arr.shape[-1] != 3:
         raise CondyleError(
-            f"Expected `{name}` to have shape (n_frames, n_markers, 3), got {_shape_str(arr.shape)}."
+            f"Expected `{name}` to have shape (n_frames, n_markers, 3), "
+            f"got {_shape_str(arr.shape)}."
         )
     if n_markers is not None and arr.shape[1] != n_markers:
         raise CondyleError(

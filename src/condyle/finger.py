@@ -135,7 +135,9 @@ class Finger:
             try:
                 value = float(value)
             except (TypeError, ValueError):
-                raise CondyleError(f"Expected `{field}` length to be a number, got {value!r}.") from None
+                raise CondyleError(
+                    f"Expected `{field}` length to be a number, got {value!r}."
+                ) from None
             if not np.isfinite(value) or value <= 0:
                 raise CondyleError(
                     f"Expected `{field}` length to be finite and positive, got {value!r}."

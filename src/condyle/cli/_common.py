@@ -49,7 +49,9 @@ def parse_floats(text, n, name):
     except ValueError:
         raise CondyleError(f"{name} {text!r}: expected {n} comma-separated numbers.") from None
     if len(values) != n:
-        raise CondyleError(f"{name} {text!r}: expected {n} comma-separated numbers, got {len(values)}.")
+        raise CondyleError(
+            f"{name} {text!r}: expected {n} comma-separated numbers, got {len(values)}."
+        )
     if not np.all(np.isfinite(values)):
         raise CondyleError(f"{name} {text!r}: expected finite numbers.")
     return np.array(values)

@@ -1,0 +1,115 @@
+"""``condyle fk`` and ``condyle workspace``: forward kinematics from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from .._validation import CondyleError
+from ..tables import read_table, write_table
+from ..workspace import WORKSPACE_COLUMNS, sample_workspace
+from ._common import add_finger_option, load_finger, output_path, parse_floats
+
+ANGLE_COLUMNS = ("theta1", "theta2", "theta3", "theta4")
+
+_FK_HELP = """\
+Fingertip positions (mm, frame 0: origin at the MCP head's centre, +z along
+the metacarpal, +y toward the palm) for joint angles theta1..theta4 (MCP Ad/Ab,
+MCP, PIP and DIP flexion).
+
+Angles come from a CSV file with the header theta1,theta2,theta3,theta4 (in
+radians, or in degrees with --degrees; a header theta1_deg,... is read as
+degrees by itself), or from --theta on the command line. Output: a CSV with the
+angles (in the input's unit) and x,y,z in mm, to -o FILE or, without -o, a
+table on stdout.
+"""
+
+_WS_HELP = """\
+Sample the fingertip workspace (the paper's Algorithm 1): joint angles drawn
+uniformly within the finger's limits (or on a grid with --grid), optionally
+with the PIP-DIP coupling theta3 = alpha * theta4, mapped to fingertips.
+Writes a CSV (columns theta1_rad..theta4_rad, x_mm, y_mm, z_mm) or an NPZ,
+chosen by the -o file's extension; without -o, the CSV goes to stdout.
+"""
+
+
+def register(sub):
+    p = sub.add_parser("fk", help="fingertip positions for joint angles",
+                       description=_FK_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--angles", metavar="FILE",
+                     help="CSV of angles with the header theta1,theta2,theta3,theta4")
+    src.add_argument("--theta", metavar="T1,T2,T3,T4",
+                     help="one pose on the command line, e.g. --theta 10,-10,20,30 --degrees")
+    p.add_argument("--degrees", action="store_true", help="angles are in degrees (default: rad)")
+    add_finger_option(p)
+    p.add_argument("-o", "--output", metavar="OUT", help="output CSV (default: table on stdout)")
+    p.set_defaults(func=run_fk)
+
+    w = sub.add_parser("workspace", help="sample the fingertip workspace (Algorithm 1)",
+                       description=_WS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    w.add_argument("-n", type=int, default=8000, metavar="N",
+                   help="number of samples (default: 8000, the paper's)")
+    w.add_argument("--seed", type=int, default=None, help="random seed")
+    w.add_argument("--coupled", action="store_true",
+                   help="impose theta3 = alpha * theta4 (the finger's alpha)")
+    w.add_argument("--grid", action="store_true",
+                   help="a regular grid of floor(N^(1/d)) values per free angle instead of random")
+    add_finger_option(w)
+    w.add_argument("-o", "--output", metavar="OUT",
+                   help="output .csv or .npz (default: CSV on stdout)")
+    w.set_defaults(func=run_workspace)
+
+
+def _read_angles(args):
+    if args.theta is not None:
+        return parse_floats(args.theta, 4, "--theta")[None, :], args.degrees
+    aliases = {c: [f"{c}_deg", f"{c}_rad"] for c in ANGLE_COLUMNS}
+    values, found = read_table(args.angles, ANGLE_COLUMNS, aliases=aliases)
+    units = {f.rpartition("_")[2] for f in found if f.endswith(("_deg", "_rad"))}
+    if len(units) > 1:
+        raise CondyleError(f"{args.angles}: the angle columns mix degrees and radians.")
+    if "rad" in units and args.degrees:
+        raise CondyleError(f"{args.angles}: --degrees given but the columns say rad.")
+    return values, args.degrees or "deg" in units
+
+
+def run_fk(args):
+    finger = load_finger(args.finger)
+    out = output_path(args.output)
+    theta, degrees = _read_angles(args)
+    tips = finger.fk(theta, degrees=degrees)
+    suffix = "_deg" if degrees else ""
+    columns = [f"{c}{suffix}" for c in ANGLE_COLUMNS] + ["x", "y", "z"]
+    table = np.hstack([theta, tips])
+    if out is None:
+        print("  ".join(f"{c:>12}" for c in columns))
+        for row in table:
+            print("  ".join(f"{v:12.6f}" for v in row))
+        return 0
+    write_table(out, columns, table,
+                comment=f"condyle fk: angles in {'degrees' if degrees else 'rad'}, x y z in mm")
+    print(f"wrote {len(table)} fingertips to {out}", file=sys.stderr)
+    return 0
+
+
+def run_workspace(args):
+    finger = load_finger(args.finger)
+    out = output_path(args.output)
+    if args.n < 1:
+        raise CondyleError(f"-n {args.n}: expected a positive number of samples.")
+    ws = sample_workspace(finger, args.n, seed=args.seed, coupled=args.coupled,
+                          method="grid" if args.grid else "random")
+    lo, hi = ws.bounds
+    summary = (f"{len(ws)} samples{' (coupled)' if ws.coupled else ''}; tips within "
+               f"x [{lo[0]:.1f}, {hi[0]:.1f}], y [{lo[1]:.1f}, {hi[1]:.1f}], "
+               f"z [{lo[2]:.1f}, {hi[2]:.1f}] mm")
+    if out is None:
+        write_table("-", WORKSPACE_COLUMNS, np.hstack([ws.theta, ws.tips]), fmt="%.17g")
+    else:
+        ws.save(out)
+        summary += f"; wrote {out}"
+    print(summary, file=sys.stderr)
+    return 0

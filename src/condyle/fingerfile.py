@@ -1,0 +1,178 @@
+"""Finger files: a readable TOML description of a :class:`~condyle.finger.Finger`.
+
+The file names its units in its keys (``_mm``, ``_rad``, ``_deg``) and writes
+every number with Python's shortest round-tripping repr, so that
+``Finger.from_file(f.to_file(path)) == f`` exactly. A file looks like::
+
+    # condyle finger: lengths in mm, angles in rad (degrees in the comments)
+    format = "condyle-finger"
+    version = 1
+    alpha = 7.0  # PIP-DIP coupling: theta3 = alpha * theta4
+
+    [abduction]  # MCP Ad/Ab, x-z plane: a1 across (x), c1 along (z)
+    across_mm = 3.0
+    along_mm = 3.0
+    min_rad = -0.8726646259971648  # -50 deg
+    max_rad = 0.8726646259971648  # 50 deg
+    ...
+    [bones]
+    metacarpal_mm = 90.0  # L0
+    ...
+
+Limits may instead be written in degrees (``min_deg``, ``max_deg``), which is
+easier by hand; the writer uses radians because that round-trips exactly.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ._validation import CondyleError, DataFileError
+from .finger import JOINT_NAMES, Finger
+from .joint import ABDUCTION, FLEXION, EllipticJoint
+from .tables import atomic_write
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["read_finger", "write_finger"]
+
+FORMAT_NAME = "condyle-finger"
+FORMAT_VERSION = 1
+
+_JOINTS = (
+    ("abduction", ABDUCTION, "MCP Ad/Ab, x-z plane: a1 across (x), c1 along (z)"),
+    ("mcp", FLEXION, "MCP F/E, y-z plane: b2 across (y), c2 along (z)"),
+    ("pip", FLEXION, "PIP F/E, y-z plane: b4 across (y), c4 along (z)"),
+    ("dip", FLEXION, "DIP F/E, y-z plane: b5 across (y), c5 along (z)"),
+)
+_BONES = (
+    ("metacarpal", "L0, drawn only"),
+    ("proximal", "L1"),
+    ("intermediate", "L2"),
+    ("distal", "L3, to the fingertip"),
+)
+
+
+def write_finger(finger, path):
+    """Write ``finger`` to a TOML file, atomically.
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger.
+    path : str or Path
+        The output file (``.toml`` by convention).
+    """
+    if not isinstance(finger, Finger):
+        raise CondyleError(f"Expected `finger` to be a Finger, got {type(finger).__name__}.")
+    lines = [
+        "# condyle finger: lengths in mm, angles in rad (degrees in the comments)",
+        f'format = "{FORMAT_NAME}"',
+        f"version = {FORMAT_VERSION}",
+        f"alpha = {finger.alpha!r}  # PIP-DIP coupling: theta3 = alpha * theta4",
+        "",
+    ]
+    for k, (name, _, comment) in enumerate(_JOINTS):
+        joint = getattr(finger, name)
+        lo, hi = (float(v) for v in finger.limits[k])
+        lines += [
+            f"[{name}]  # {comment}",
+            f"across_mm = {joint.across!r}",
+            f"along_mm = {joint.along!r}",
+            f"min_rad = {lo!r}  # {np.degrees(lo):.6g} deg",
+            f"max_rad = {hi!r}  # {np.degrees(hi):.6g} deg",
+            "",
+        ]
+    lines.append("[bones]")
+    for name, comment in _BONES:
+        lines.append(f"{name}_mm = {getattr(finger, name)!r}  # {comment}")
+    with atomic_write(path) as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+def _number(table, key, path, section):
+    if key not in table:
+        raise DataFileError(path, f"[{section}] is missing the key {key!r}")
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise DataFileError(path, f"[{section}] {key} = {value!r} is not a number")
+    return float(value)
+
+
+def _limit(table, bound, path, section):
+    rad, deg = f"{bound}_rad", f"{bound}_deg"
+    if rad in table and deg in table:
+        raise DataFileError(path, f"[{section}] gives both {rad} and {deg}; keep one")
+    if deg in table:
+        return float(np.radians(_number(table, deg, path, section)))
+    return _number(table, rad, path, section)
+
+
+def read_finger(path):
+    """Read a finger written by :func:`write_finger` (or by hand in the same layout).
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    Finger
+
+    Raises
+    ------
+    DataFileError
+        Unreadable TOML (with its line and column), a missing section or key,
+        a value that is not a number, or a value the finger rejects (a
+        non-positive semi-axis, unordered limits), naming the key.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "finger.toml"
+    >>> _ = Finger.paper_elliptic().to_file(path)
+    >>> Finger.from_file(path) == Finger.paper_elliptic()
+    True
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CondyleError(f"{path}: no such file.")
+    try:
+        data = tomllib.loads(path.read_text())
+    except UnicodeDecodeError:
+        raise DataFileError(path, "not a text file") from None
+    except tomllib.TOMLDecodeError as exc:
+        line = getattr(exc, "lineno", None)
+        col = getattr(exc, "colno", None)
+        msg = getattr(exc, "msg", str(exc))
+        raise DataFileError(path, f"not valid TOML: {msg}", line=line, column=col) from None
+    if data.get("format", FORMAT_NAME) != FORMAT_NAME:
+        raise DataFileError(path, f"format = {data['format']!r}; expected {FORMAT_NAME!r}")
+    joints, limits = {}, []
+    for k, (name, plane, _) in enumerate(_JOINTS):
+        table = data.get(name)
+        if not isinstance(table, dict):
+            raise DataFileError(path, f"missing section [{name}] ({JOINT_NAMES[k]})")
+        across = _number(table, "across_mm", path, name)
+        along = _number(table, "along_mm", path, name)
+        try:
+            joints[name] = EllipticJoint(plane, across, along)
+        except CondyleError as exc:
+            raise DataFileError(path, f"[{name}]: {exc}") from None
+        limits.append((_limit(table, "min", path, name), _limit(table, "max", path, name)))
+    bones = data.get("bones")
+    if not isinstance(bones, dict):
+        raise DataFileError(path, "missing section [bones]")
+    lengths = {name: _number(bones, f"{name}_mm", path, "bones") for name, _ in _BONES}
+    alpha = _number(data, "alpha", path, "top level") if "alpha" in data else 7.0
+    try:
+        return Finger(**joints, **lengths, alpha=alpha, limits=np.array(limits))
+    except CondyleError as exc:
+        raise DataFileError(path, str(exc)) from None
