@@ -25,6 +25,7 @@ easier by hand; the writer uses radians because that round-trips exactly.
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 
@@ -149,9 +150,12 @@ def read_finger(path):
     except UnicodeDecodeError:
         raise DataFileError(path, "not a text file") from None
     except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", None)
-        col = getattr(exc, "colno", None)
-        msg = getattr(exc, "msg", str(exc))
+        # Python < 3.14 gives the location only inside the message.
+        text = str(exc)
+        where = re.search(r"\s*\(at line (\d+), column (\d+)\)", text)
+        line = int(where.group(1)) if where else None
+        col = int(where.group(2)) if where else None
+        msg = text[: where.start()] if where else text
         raise DataFileError(path, f"not valid TOML: {msg}", line=line, column=col) from None
     if data.get("format", FORMAT_NAME) != FORMAT_NAME:
         raise DataFileError(path, f"format = {data['format']!r}; expected {FORMAT_NAME!r}")
