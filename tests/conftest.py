@@ -7,8 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import condyle
+
+# No per-example deadline: the first call of a compiled kernel may load or
+# compile it, and the machines the suite runs on are shared.
+settings.register_profile("condyle", deadline=None, print_blob=True)
+settings.load_profile("condyle")
 
 REPO = Path(__file__).resolve().parents[1]
 
