@@ -4,7 +4,7 @@ Lengths in millimetres, angles in radians (degrees only at the edges, when
 asked for explicitly).
 """
 
-from . import workspace
+from . import io, workspace
 from ._validation import CondyleError, DataFileError
 from .finger import FRAME_NAMES, JOINT_NAMES, LANDMARK_NAMES, Finger
 from .joint import EllipticJoint, ellipse_contact, ellipse_contact_derivative
@@ -24,6 +24,7 @@ __all__ = [
     "__version__",
     "ellipse_contact",
     "ellipse_contact_derivative",
+    "io",
     "sample_workspace",
     "workspace",
 ]

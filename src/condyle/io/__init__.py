@@ -1,0 +1,143 @@
+"""Readers of motion-capture recordings: every one returns a :class:`Recording`.
+
+A :class:`Recording` holds ``markers`` (n_frames, n_markers, 3) in mm with NaN
+where a marker was dropped, the marker ``names``, a ``mask`` (n_frames,
+n_markers) of valid points, and the file's frame numbers, times and rate
+where it has them. It behaves like its array: ``np.asarray(rec)``,
+``rec.shape``, ``rec[:, 4]``, and ``rec["tip"]`` by name.
+
+==============================  ===============================================
+:func:`read_optitrack_mat`      MATLAB ``.mat`` from OptiTrack (``data1``, the
+                                paper's DIP recording), (n_frames, 2, 3)
+:func:`read_leap`               Leap Motion text, 15 columns, (n_frames, 5, 3)
+:func:`read_markers_csv`        a plain CSV ``frame,<name>_x,<name>_y,...``
+:func:`write_markers_csv`       ... and its writer
+:func:`read_motive_csv`         OptiTrack Motive CSV exports
+:func:`read_c3d`                C3D files
+:func:`read_recording`          any of these, chosen by extension and content
+==============================  ===============================================
+
+A malformed file raises :class:`condyle.DataFileError` with its path and,
+for text files, the line and column.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .._validation import CondyleError, DataFileError
+from ._recording import Recording, units_scale
+from .c3d import read_c3d
+from .leap import LEAP_NAMES, read_leap
+from .markers_csv import read_markers_csv, write_markers_csv
+from .motive import read_motive_csv
+from .optitrack import OPTITRACK_NAMES, read_optitrack_mat
+
+__all__ = [
+    "FORMATS",
+    "LEAP_NAMES",
+    "OPTITRACK_NAMES",
+    "Recording",
+    "detect_format",
+    "read_c3d",
+    "read_leap",
+    "read_markers_csv",
+    "read_motive_csv",
+    "read_optitrack_mat",
+    "read_recording",
+    "units_scale",
+    "write_markers_csv",
+]
+
+#: The formats :func:`read_recording` knows, and their readers.
+FORMATS = {
+    "optitrack-mat": read_optitrack_mat,
+    "leap": read_leap,
+    "markers-csv": read_markers_csv,
+    "motive-csv": read_motive_csv,
+    "c3d": read_c3d,
+}
+
+_MAT_MAGIC = b"MATLAB"
+# Byte 2 of a C3D file is 0x50 (its "key"), byte 1 the parameter block (usually 2).
+_C3D_KEY = 0x50
+_SNIFF_BYTES = 4096
+
+
+def detect_format(path):
+    """The format of ``path``: one of :data:`FORMATS`' keys.
+
+    By content where it is telling (a MATLAB header, a C3D key byte, Motive's
+    ``Format Version`` line, a CSV header with letters, rows of
+    whitespace-separated numbers), else by extension.
+
+    Raises
+    ------
+    DataFileError
+        A missing file, or one that matches no format.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(path, "no such file")
+    with open(path, "rb") as fh:
+        head = fh.read(_SNIFF_BYTES)
+    suffix = path.suffix.lower()
+    if head.startswith(_MAT_MAGIC) or suffix == ".mat":
+        return "optitrack-mat"
+    if (len(head) >= 2 and head[0] < 0x20 and head[1] == _C3D_KEY) or suffix == ".c3d":
+        return "c3d"
+    text = head.decode("utf-8-sig", errors="replace")
+    first = next((line.strip() for line in text.splitlines()
+                  if line.strip() and not line.lstrip().startswith("#")), "")
+    if first.lower().startswith("format version"):
+        return "motive-csv"
+    if "," in first and any(ch.isalpha() for ch in first.replace("nan", "")):
+        return "markers-csv"
+    if first and "," not in first:
+        try:
+            [float(v) for v in first.split()]
+        except ValueError:
+            pass
+        else:
+            return "leap"
+    if suffix == ".csv":
+        return "markers-csv"
+    if suffix == ".txt":
+        return "leap"
+    raise DataFileError(
+        path, f"unknown recording format (expected one of: {', '.join(FORMATS)}; "
+        "name it with format=)"
+    )
+
+
+def read_recording(path, format=None, **options):
+    """Read any recording condyle knows, choosing the reader by content and extension.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    format : str, optional
+        One of :data:`FORMATS`' keys to skip detection.
+    **options
+        Passed to the reader (e.g. ``types=`` for Motive, ``units=``).
+
+    Returns
+    -------
+    Recording
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "finger.txt"
+    >>> _ = f.write_text(" ".join(["1"] * 15) + "\\n")
+    >>> read_recording(f).format
+    'leap'
+    """
+    if format is None:
+        format = detect_format(path)
+    if format not in FORMATS:
+        raise CondyleError(
+            f"Unknown recording format {format!r}; expected one of {', '.join(FORMATS)}."
+        )
+    return FORMATS[format](path, **options)

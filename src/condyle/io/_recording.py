@@ -1,0 +1,311 @@
+"""The result of every reader: marker positions with names and a validity mask."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import CondyleError, as_markers
+
+__all__ = ["UNITS_TO_MM", "Recording", "units_scale"]
+
+#: Millimetres per unit, for the length units the readers understand.
+UNITS_TO_MM = {
+    "mm": 1.0,
+    "millimeter": 1.0,
+    "millimeters": 1.0,
+    "millimetre": 1.0,
+    "millimetres": 1.0,
+    "cm": 10.0,
+    "centimeter": 10.0,
+    "centimeters": 10.0,
+    "centimetre": 10.0,
+    "centimetres": 10.0,
+    "m": 1000.0,
+    "meter": 1000.0,
+    "meters": 1000.0,
+    "metre": 1000.0,
+    "metres": 1000.0,
+    "in": 25.4,
+    "inch": 25.4,
+    "inches": 25.4,
+}
+
+
+def units_scale(units, name="units"):
+    """Millimetres per unit of ``units`` (``"mm"``, ``"cm"``, ``"m"``, ``"Meters"``, ...).
+
+    Raises
+    ------
+    CondyleError
+        On a unit it does not know.
+
+    Examples
+    --------
+    >>> units_scale("Meters"), units_scale("mm")
+    (1000.0, 1.0)
+    """
+    key = str(units).strip().lower()
+    if key not in UNITS_TO_MM:
+        raise CondyleError(
+            f"Expected `{name}` to be a length unit (mm, cm, m, in), got {units!r}."
+        )
+    return UNITS_TO_MM[key]
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Recording:
+    """Marker positions over time, as read from a capture file.
+
+    Every reader in :mod:`condyle.io` returns one. It behaves like its
+    ``markers`` array where that is useful: ``np.asarray(rec)``, ``rec.shape``,
+    ``rec[:, 4]`` (a marker's track) and ``rec["tip"]`` (the same by name).
+
+    Parameters
+    ----------
+    markers : array_like, shape (n_frames, n_markers, 3)
+        Positions in mm; NaN where a marker was dropped. Stored read-only.
+    names : sequence of str, length n_markers
+        Marker names, unique.
+    mask : array_like of bool, shape (n_frames, n_markers), optional
+        True where a marker is valid. Default: where all three coordinates are
+        finite. Positions where it is False are set to NaN, so that a dropped
+        marker never reads as a number.
+    path : str, optional
+        The file it came from.
+    frame_numbers : array_like of int, shape (n_frames,), optional
+        The file's own frame numbers; default the 1-based row numbers.
+    times : array_like, shape (n_frames,), optional
+        Time stamps in seconds, where the file has them.
+    rate : float, optional
+        Frame rate in Hz, where the file gives it.
+    source_units : str
+        The length unit of the file before conversion to mm.
+    format : str
+        The reader's name for the file format.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> xyz = np.arange(12.0).reshape(2, 2, 3)
+    >>> xyz[1, 0] = np.nan
+    >>> rec = Recording(xyz, ["mcp", "tip"])
+    >>> rec
+    Recording(2 frames x 2 markers (mcp, tip), mm, 1 of 4 points dropped)
+    >>> rec.mask
+    array([[ True,  True],
+           [False,  True]])
+    >>> rec[:, 1]
+    array([[ 3.,  4.,  5.],
+           [ 9., 10., 11.]])
+    >>> rec["mcp"][0]
+    array([0., 1., 2.])
+    """
+
+    markers: np.ndarray
+    names: tuple
+    mask: np.ndarray | None = None
+    path: str | None = None
+    frame_numbers: np.ndarray | None = None
+    times: np.ndarray | None = None
+    rate: float | None = None
+    source_units: str = "mm"
+    format: str = ""
+    units: str = field(default="mm", init=False)
+
+    def __post_init__(self):
+        markers = np.array(as_markers(self.markers), dtype=float)
+        n_frames, n_markers = markers.shape[:2]
+        names = tuple(str(n) for n in self.names)
+        if len(names) != n_markers:
+            raise CondyleError(
+                f"Expected {n_markers} marker names, got {len(names)}: {', '.join(names)}."
+            )
+        if len(set(names)) != len(names):
+            dupes = sorted({n for n in names if names.count(n) > 1})
+            raise CondyleError(f"Expected unique marker names, got repeats: {', '.join(dupes)}.")
+        finite = np.all(np.isfinite(markers), axis=-1)
+        if self.mask is None:
+            mask = finite
+        else:
+            mask = np.asarray(self.mask)
+            if mask.shape != (n_frames, n_markers):
+                raise CondyleError(
+                    f"Expected `mask` to have shape ({n_frames}, {n_markers}), got {mask.shape}."
+                )
+            if mask.dtype != bool:
+                raise CondyleError(f"Expected `mask` to be boolean, got {mask.dtype}.")
+            mask = mask & finite
+        markers[~mask] = np.nan
+        if self.frame_numbers is None:
+            frames = np.arange(1, n_frames + 1)
+        else:
+            frames = np.asarray(self.frame_numbers)
+            if frames.shape != (n_frames,) or not np.all(np.isfinite(frames)):
+                raise CondyleError(
+                    f"Expected `frame_numbers` to be {n_frames} finite numbers, got shape "
+                    f"{frames.shape}."
+                )
+            frames = frames.astype(np.int64)
+        times = None
+        if self.times is not None:
+            times = np.asarray(self.times, dtype=float)
+            if times.shape != (n_frames,):
+                raise CondyleError(
+                    f"Expected `times` to have shape ({n_frames},), got {times.shape}."
+                )
+            times = times.copy()
+        rate = None if self.rate is None else float(self.rate)
+        for arr in (markers, mask, frames, times):
+            if arr is not None:
+                arr.flags.writeable = False
+        for key, value in (("markers", markers), ("names", names), ("mask", mask),
+                           ("frame_numbers", frames), ("times", times), ("rate", rate),
+                           ("path", None if self.path is None else str(self.path))):
+            object.__setattr__(self, key, value)
+
+    # --- array-like behaviour -------------------------------------------------
+    @property
+    def shape(self):
+        """``(n_frames, n_markers, 3)``."""
+        return self.markers.shape
+
+    @property
+    def ndim(self):
+        return 3
+
+    @property
+    def dtype(self):
+        return self.markers.dtype
+
+    @property
+    def n_frames(self):
+        return self.markers.shape[0]
+
+    @property
+    def n_markers(self):
+        return self.markers.shape[1]
+
+    def __len__(self):
+        return self.n_frames
+
+    def __array__(self, dtype=None, copy=None):
+        out = self.markers if dtype is None else self.markers.astype(dtype)
+        return out.copy() if copy else out
+
+    def __getitem__(self, key):
+        """Index the markers array, or take one marker's ``(n_frames, 3)`` track by name."""
+        if isinstance(key, str):
+            return self.marker(key)
+        return self.markers[key]
+
+    # --- names ------------------------------------------------------------------
+    def index(self, name):
+        """The position of marker ``name`` in :attr:`names`.
+
+        Matches the exact name first, then ignoring case, then the part after
+        the last ``:`` (Motive's ``Subject:Marker`` names), if that is unique.
+        """
+        if name in self.names:
+            return self.names.index(name)
+        low = str(name).lower()
+        for candidates in (
+            [i for i, n in enumerate(self.names) if n.lower() == low],
+            [i for i, n in enumerate(self.names) if n.rsplit(":", 1)[-1].lower() == low],
+        ):
+            if len(candidates) == 1:
+                return candidates[0]
+            if len(candidates) > 1:
+                raise CondyleError(
+                    f"Marker name {name!r} is ambiguous: "
+                    f"{', '.join(self.names[i] for i in candidates)}."
+                )
+        raise CondyleError(f"No marker {name!r}; the markers are {', '.join(self.names)}.")
+
+    def marker(self, name):
+        """One marker's track, ``(n_frames, 3)`` mm, NaN where dropped."""
+        return self.markers[:, self.index(name)]
+
+    # --- subsets -------------------------------------------------------------------
+    @property
+    def valid_frames(self):
+        """``(n_frames,)`` bool: frames where every marker is valid."""
+        return np.all(self.mask, axis=1)
+
+    @property
+    def n_dropped(self):
+        """How many (frame, marker) points are dropped."""
+        return int(self.mask.size - np.count_nonzero(self.mask))
+
+    def select(self, markers=None, frames=None):
+        """A new recording with some markers and/or frames.
+
+        Parameters
+        ----------
+        markers : sequence of str or int, optional
+            Marker names (see :meth:`index`) or positions, in the order wanted.
+        frames : slice, int array or bool array of shape (n_frames,), optional
+            Frames to keep, as a 0-based numpy index (``rec.valid_frames`` keeps
+            the complete frames).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> rec = Recording(np.zeros((4, 3, 3)), ["a", "b", "c"])
+        >>> rec.select(markers=["c", "a"], frames=slice(1, 3)).shape
+        (2, 2, 3)
+        """
+        cols = list(range(self.n_markers)) if markers is None else [
+            m if isinstance(m, int | np.integer) else self.index(m) for m in markers
+        ]
+        for c in cols:
+            if not -self.n_markers <= c < self.n_markers:
+                raise CondyleError(f"Marker index {c} is out of range for {self.n_markers}.")
+        rows = slice(None) if frames is None else frames
+        if isinstance(rows, np.ndarray) and rows.dtype == bool and rows.shape != (self.n_frames,):
+            raise CondyleError(
+                f"Expected a boolean `frames` of shape ({self.n_frames},), got {rows.shape}."
+            )
+        try:
+            idx = np.arange(self.n_frames)[rows]
+        except IndexError as exc:
+            raise CondyleError(f"Bad `frames` index: {exc}.") from None
+        idx = np.atleast_1d(idx)
+        return Recording(
+            self.markers[idx][:, cols],
+            [self.names[c] for c in cols],
+            mask=self.mask[idx][:, cols],
+            path=self.path,
+            frame_numbers=self.frame_numbers[idx],
+            times=None if self.times is None else self.times[idx],
+            rate=self.rate,
+            source_units=self.source_units,
+            format=self.format,
+        )
+
+    def to_csv(self, path, *, comment=None):
+        """Write as a markers CSV (:func:`condyle.io.write_markers_csv`)."""
+        from .markers_csv import write_markers_csv
+
+        write_markers_csv(path, self, comment=comment)
+
+    def __repr__(self):
+        names = ", ".join(self.names)
+        if len(names) > 60:
+            names = names[:57] + "..."
+        where = f"{self.path!r}, " if self.path else ""
+        return (
+            f"Recording({where}{self.n_frames} frames x {self.n_markers} markers ({names}), "
+            f"{self.units}, {self.n_dropped} of {self.mask.size} points dropped)"
+        )
+
+
+def zero_is_dropped(markers):
+    """``(n_frames, n_markers)`` bool, True where a point is exactly (0, 0, 0).
+
+    Capture systems (OptiTrack's MATLAB export, Leap Motion, C3D writers)
+    write an untracked marker as zeros; no real marker sits exactly at the
+    device origin.
+    """
+    return np.all(markers == 0.0, axis=-1)

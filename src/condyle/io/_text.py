@@ -1,0 +1,155 @@
+"""Numeric text tables parsed by numpy, with the fault located only on failure.
+
+The fast path hands the whole block to :func:`numpy.loadtxt` (compiled); only
+when that fails, or the shape is wrong, does :func:`locate_fault` walk the
+lines in Python to name the line and column for the error message.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import DataFileError
+
+__all__ = ["parse_block", "read_text"]
+
+# An empty (or blank) field of a comma-separated line: Motive and spreadsheets
+# write a dropped marker's coordinates as empty cells.
+# (Blank lines are left alone: they are skipped.)
+_EMPTY_FIELD = re.compile(r"(?:^|(?<=,))[ \t]*(?=,)|(?<=,)[ \t]*$", flags=re.MULTILINE)
+
+
+def read_text(path):
+    """The file's text, or a :class:`DataFileError` naming why it cannot be read."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(path, "no such file")
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise DataFileError(path, f"not a text file (byte {exc.start} is not UTF-8)") from None
+
+
+def _fields(line, delimiter):
+    if delimiter is None:
+        return line.split()
+    return line.split(delimiter)
+
+
+def _cell_value(cell):
+    text = cell.strip()
+    if text == "":
+        return np.nan
+    return float(text)
+
+
+def locate_fault(path, lines, n_columns, *, delimiter, first_line, allow_empty, usecols=None,
+                 comments="#"):
+    """Raise a :class:`DataFileError` for the first line that does not parse.
+
+    Parameters
+    ----------
+    lines : list of str
+        The block's lines; ``lines[k]`` is line ``first_line + k`` of the file.
+    n_columns : int or None
+        The number of fields every row must have (None: that of the first row).
+    usecols : sequence of int, optional
+        The columns that must be numeric (default: all).
+    """
+    for k, line in enumerate(lines):
+        stripped = line.strip()
+        if not stripped or (comments and stripped.startswith(comments)):
+            continue
+        lineno = first_line + k
+        cells = _fields(line.rstrip("\r\n") if delimiter else line, delimiter)
+        if n_columns is None:
+            n_columns = len(cells)
+        if len(cells) != n_columns:
+            raise DataFileError(
+                path, f"expected {n_columns} columns, found {len(cells)}", line=lineno,
+                column=min(len(cells), n_columns) + 1,
+            )
+        for j in range(len(cells)) if usecols is None else usecols:
+            cell = cells[j]
+            try:
+                value = _cell_value(cell) if allow_empty else float(cell)
+            except ValueError:
+                raise DataFileError(
+                    path, f"{cell.strip()!r} is not a number", line=lineno, column=j + 1
+                ) from None
+            if np.isinf(value):
+                raise DataFileError(
+                    path, f"{cell.strip()!r} is not finite", line=lineno, column=j + 1
+                )
+
+
+def parse_block(path, text, n_columns, *, delimiter=None, first_line=1, allow_empty=False,
+                usecols=None):
+    """Parse a block of numeric rows into ``(n_rows, n_columns)`` floats.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, for messages.
+    text : str
+        The rows; its first line is line ``first_line`` of the file. Blank
+        lines and lines starting with ``#`` are skipped.
+    n_columns : int or None
+        Required number of fields per row (None: whatever the first row has,
+        the same for every row).
+    delimiter : str or None
+        ``","`` or None for runs of whitespace.
+    allow_empty : bool
+        Read empty comma-separated fields as NaN (dropped markers).
+    usecols : sequence of int, optional
+        Columns to return (the others must still be there, but are not parsed).
+
+    Returns
+    -------
+    values : ndarray, shape (n_rows, n_columns) or (n_rows, len(usecols))
+        NaN where the file has ``nan`` or, with ``allow_empty``, an empty cell.
+
+    Raises
+    ------
+    DataFileError
+        With the line and column of a wrong column count, a non-numeric or an
+        infinite cell; also for a block without rows.
+    """
+    if allow_empty and delimiter == ",":
+        text = _EMPTY_FIELD.sub("nan", text)
+    try:
+        values = np.loadtxt(io.StringIO(text), delimiter=delimiter, ndmin=2, comments="#",
+                            usecols=usecols, dtype=float)
+    except ValueError:
+        values = None
+    if values is not None and values.shape[0] == 0:
+        raise DataFileError(path, "no data rows", line=first_line)
+    ok = values is not None
+    if ok and n_columns is not None and usecols is None:
+        ok = values.shape[1] == n_columns
+    if ok and usecols is not None and delimiter == ",":
+        # loadtxt with usecols does not check the other columns: count commas.
+        n_rows = values.shape[0]
+        ok = _count_commas(text) == n_rows * (n_columns - 1)
+    if ok and np.isinf(values).any():
+        ok = False
+    if not ok:
+        locate_fault(path, text.split("\n"), n_columns, delimiter=delimiter,
+                     first_line=first_line, allow_empty=allow_empty, usecols=usecols)
+        # The fast parser failed, the slow one found nothing: still an error.
+        raise DataFileError(path, "the numeric rows could not be parsed", line=first_line)
+    return values
+
+
+def _count_commas(text):
+    """Commas on the data lines of ``text`` (comment lines excluded)."""
+    total = text.count(",")
+    if "#" in text:
+        total -= sum(line.count(",") for line in text.split("\n")
+                     if line.lstrip().startswith("#"))
+    return total
+

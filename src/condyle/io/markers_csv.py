@@ -1,0 +1,227 @@
+"""A plain CSV of named markers: condyle's own interchange format.
+
+One header row, then one row a frame::
+
+    # any comment lines first
+    frame,time,mcp_x,mcp_y,mcp_z,tip_x,tip_y,tip_z
+    1,0.00,0.0,0.0,0.0,2.1,30.5,78.2
+    2,0.01,0.0,0.0,0.0,,,
+
+``frame`` and ``time`` (seconds) are optional; each marker has the three
+columns ``<name>_x``, ``<name>_y``, ``<name>_z`` (any order, suffix in either
+case). Other columns are ignored. An empty cell or ``nan`` is a dropped
+marker.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import CondyleError, DataFileError, as_markers
+from ..tables import atomic_write
+from ._recording import Recording, units_scale
+from ._text import parse_block, read_text
+
+__all__ = ["read_markers_csv", "write_markers_csv"]
+
+_COORD = re.compile(r"^(?P<name>.+)_(?P<axis>[xyzXYZ])$")
+_FRAME_NAMES = ("frame",)
+_TIME_NAMES = ("time", "time_s", "time (s)", "time (seconds)", "t")
+
+
+def _header(path, text):
+    """(line number, header cells, text of the rows after it)."""
+    lines = text.split("\n")
+    for k, line in enumerate(lines):
+        stripped = line.strip()
+        if stripped and not stripped.startswith("#"):
+            cells = [c.strip() for c in next(csv.reader([line]))]
+            return k + 1, cells, "\n".join(lines[k + 1:])
+    raise DataFileError(path, "the file is empty; expected a header row like frame,mcp_x,...")
+
+
+def read_markers_csv(path, *, units="mm"):
+    """Read a CSV of named markers (header ``frame,<name>_x,<name>_y,<name>_z,...``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file (see the module's docstring for the layout).
+    units : str
+        The length unit of the coordinates (``"mm"``, ``"cm"``, ``"m"``).
+
+    Returns
+    -------
+    Recording
+        ``markers`` (n_frames, n_markers, 3) mm in header order;
+        ``frame_numbers`` from the ``frame`` column (else 1-based rows),
+        ``times`` from ``time`` (else None). Empty or NaN cells are dropped.
+
+    Raises
+    ------
+    DataFileError
+        A missing file, a header without marker columns, a marker lacking one
+        of x, y, z, a repeated column, a row of the wrong length, a
+        non-numeric or infinite cell, or a non-integer frame number: each with
+        its line and column.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "m.csv"
+    >>> _ = f.write_text("frame,tip_x,tip_y,tip_z\\n7,1,2,3\\n8,,,\\n")
+    >>> rec = read_markers_csv(f)
+    >>> rec.names, rec.frame_numbers, rec.mask[:, 0]
+    (('tip',), array([7, 8]), array([ True, False]))
+    """
+    path = Path(path)
+    scale = units_scale(units)
+    text = read_text(path)
+    header_line, cells, body = _header(path, text)
+    frame_col = time_col = None
+    coords = {}  # name -> {axis: column}
+    for j, cell in enumerate(cells):
+        low = cell.lower()
+        if low in _FRAME_NAMES or low in _TIME_NAMES:
+            if (frame_col if low in _FRAME_NAMES else time_col) is not None:
+                raise DataFileError(path, f"repeated column {cell!r}", line=header_line,
+                                    column=j + 1)
+            if low in _FRAME_NAMES:
+                frame_col = j
+            else:
+                time_col = j
+            continue
+        match = _COORD.match(cell)
+        if match is None:
+            continue  # documented: other columns are ignored
+        name, axis = match["name"], match["axis"].lower()
+        slot = coords.setdefault(name, {})
+        if axis in slot:
+            raise DataFileError(path, f"repeated column {cell!r}", line=header_line,
+                                column=j + 1)
+        slot[axis] = j
+    if not coords:
+        raise DataFileError(
+            path, f"no marker columns in the header (expected <name>_x,<name>_y,<name>_z; "
+            f"found {', '.join(cells)})", line=header_line,
+        )
+    for name, slot in coords.items():
+        missing = [a for a in "xyz" if a not in slot]
+        if missing:
+            raise DataFileError(
+                path, f"marker {name!r} has no {', '.join(name + '_' + a for a in missing)} "
+                f"column", line=header_line, column=min(slot.values()) + 1,
+            )
+    names = list(coords)
+    usecols = [coords[n][a] for n in names for a in "xyz"]
+    extra = [c for c in (frame_col, time_col) if c is not None]
+    values = parse_block(path, body, len(cells), delimiter=",", first_line=header_line + 1,
+                         allow_empty=True, usecols=extra + usecols)
+    markers = values[:, len(extra):].reshape(values.shape[0], len(names), 3) * scale
+    frames = times = None
+    k = 0
+    if frame_col is not None:
+        frames = values[:, 0]
+        k = 1
+        bad = ~np.isfinite(frames) | (frames != np.round(frames))
+        if bad.any():
+            _raise_at_row(path, body, header_line, int(np.argmax(bad)), frame_col,
+                          "the frame number is not an integer")
+    if time_col is not None:
+        times = values[:, k]
+        if not np.all(np.isfinite(times)):
+            _raise_at_row(path, body, header_line, int(np.argmax(~np.isfinite(times))),
+                          time_col, "the time is empty or not a number")
+    return Recording(markers, names, path=str(path), frame_numbers=frames, times=times,
+                     source_units=str(units), format="markers-csv")
+
+
+def _raise_at_row(path, body, header_line, row, column, message):
+    """A DataFileError at data row ``row`` (0-based, comments and blanks skipped)."""
+    seen = -1
+    for k, line in enumerate(body.split("\n")):
+        stripped = line.strip()
+        if stripped and not stripped.startswith("#"):
+            seen += 1
+            if seen == row:
+                raise DataFileError(path, message, line=header_line + 1 + k, column=column + 1)
+    raise DataFileError(path, message)
+
+
+def write_markers_csv(path, markers, names=None, *, frame_numbers=None, times=None,
+                      comment=None, fmt="%.10g"):
+    """Write markers as a CSV that :func:`read_markers_csv` reads back.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file, written atomically, or ``"-"`` for standard output.
+    markers : Recording or array_like, shape (n_frames, n_markers, 3)
+        Positions in mm; NaN for dropped points (written as ``nan``).
+    names : sequence of str, optional
+        Marker names (default: the recording's; required for an array). No
+        commas, quotes or line breaks.
+    frame_numbers : array_like of int, shape (n_frames,), optional
+        Default: the recording's, else 1, 2, ...
+    times : array_like, shape (n_frames,), optional
+        Seconds; written as a ``time`` column when given (or the recording has them).
+    comment : str, optional
+        Lines written first, each prefixed with ``# ``.
+    fmt : str
+        printf format of the coordinates.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, numpy as np
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "m.csv"
+    >>> write_markers_csv(f, np.ones((2, 1, 3)), ["tip"])
+    >>> print(f.read_text())
+    # condyle markers, mm
+    frame,tip_x,tip_y,tip_z
+    1,1,1,1
+    2,1,1,1
+    <BLANKLINE>
+    """
+    if isinstance(markers, Recording):
+        rec = markers
+        names = rec.names if names is None else names
+        frame_numbers = rec.frame_numbers if frame_numbers is None else frame_numbers
+        times = rec.times if times is None else times
+        markers = rec.markers
+    markers = as_markers(markers)
+    if names is None:
+        raise CondyleError("Expected `names` for the markers (one per marker).")
+    # Validates the names' count, uniqueness, frame numbers and times.
+    rec = Recording(markers, names, frame_numbers=frame_numbers, times=times)
+    for name in rec.names:
+        if not name or any(ch in name for ch in ',"\n\r') or name != name.strip():
+            raise CondyleError(
+                f"Marker name {name!r} cannot be written to a CSV header "
+                "(empty, or has a comma, quote, line break or outer spaces)."
+            )
+    columns = ["frame"] + (["time"] if rec.times is not None else [])
+    columns += [f"{n}_{a}" for n in rec.names for a in "xyz"]
+    table = [rec.frame_numbers[:, None].astype(float)]
+    formats = ["%d"]
+    if rec.times is not None:
+        table.append(rec.times[:, None])
+        formats.append("%.9g")
+    table.append(rec.markers.reshape(rec.n_frames, -1))
+    formats += [fmt] * (3 * rec.n_markers)
+    buf = io.StringIO()
+    buf.write("# condyle markers, mm\n")
+    for line in (comment or "").splitlines():
+        buf.write(f"# {line}\n")
+    buf.write(",".join(columns) + "\n")
+    np.savetxt(buf, np.hstack(table), delimiter=",", fmt=formats)
+    if str(path) == "-":
+        sys.stdout.write(buf.getvalue())
+        return
+    with atomic_write(path) as fh:
+        fh.write(buf.getvalue())

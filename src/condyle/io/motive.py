@@ -1,0 +1,266 @@
+"""OptiTrack Motive CSV exports (format versions 1.2x).
+
+The layout, as Motive writes it::
+
+    Format Version,1.23,Take Name,...,Export Frame Rate,120.000000,...,Length Units,Millimeters,...
+    <blank line>
+    ,Type,Rigid Body,Rigid Body,...,Marker,Marker,Marker
+    ,Name,Hand,Hand,...,Hand:MCP,Hand:MCP,Hand:MCP
+    ,ID,1,1,...,2,2,2
+    ,Parent,...                       (Motive 3 only)
+    ,,Rotation,Rotation,...,Position,Position,Position
+    Frame,Time (Seconds),X,Y,Z,W,...,X,Y,Z
+    0,0.000000,...
+
+A rigid body has Rotation columns (X, Y, Z, W or three Euler angles),
+Position X, Y, Z and a Mean Marker Error; a marker has Position X, Y, Z. A
+marker Motive lost in a frame has empty cells there. Some exports add a
+``TimeCode`` column after the time.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import CondyleError, DataFileError
+from ._recording import UNITS_TO_MM, Recording, units_scale
+from ._text import parse_block, read_text
+
+__all__ = ["read_motive_csv"]
+
+#: Header rows searched for the ``Frame,Time,...`` row before giving up.
+MAX_HEADER_LINES = 30
+_LABELLED_ROWS = ("type", "name", "id", "parent")
+
+
+def _split(line):
+    return [c.strip() for c in next(csv.reader([line]))] if line.strip() else []
+
+
+def _format_line(path, first):
+    """The key-value pairs of Motive's first line, in order."""
+    cells = _split(first)
+    if not cells or cells[0].lower() != "format version":
+        raise DataFileError(
+            path, "not a Motive CSV export: the first line should start with 'Format Version'",
+            line=1, column=1,
+        )
+    return {cells[i].lower(): (cells[i + 1], i + 2) for i in range(0, len(cells) - 1, 2)}
+
+
+def read_motive_csv(path, *, types=("Marker",), units=None):
+    """Read marker positions from an OptiTrack Motive CSV export.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV, with Motive's header (see the module's docstring).
+    types : sequence of str
+        Which columns' ``Type`` to read positions of, e.g. ``("Marker",)`` (the
+        default: labelled and unlabelled markers), ``"Rigid Body Marker"``
+        (Motive's solved marker positions), ``"Rigid Body"`` (rigid-body
+        centres; their Rotation columns are skipped) or ``"Bone"``.
+    units : str, optional
+        The length unit, used only when the format line has no
+        ``Length Units``; if both are given they must agree.
+
+    Returns
+    -------
+    Recording
+        ``markers`` (n_frames, n_markers, 3) converted to mm; names from the
+        ``Name`` row (``Subject:Marker``; a name repeated across types gets
+        `` [Type]`` appended); ``frame_numbers`` and ``times`` from the
+        ``Frame`` and ``Time`` columns; ``rate`` the export frame rate. Empty
+        cells are dropped points (NaN and masked).
+
+    Raises
+    ------
+    DataFileError
+        A missing file, a first line that is not Motive's format line,
+        unknown or missing length units, a broken header (no ``Type``,
+        ``Name`` or component row, no ``Frame,Time`` row, a Position without
+        all of X, Y, Z), no columns of the requested types (the message lists
+        the types there), a row of the wrong length, or a non-numeric cell:
+        each with its line and column.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "take.csv"
+    >>> _ = f.write_text(
+    ...     "Format Version,1.23,Export Frame Rate,100,Length Units,Meters\\n\\n"
+    ...     ",Type,Marker,Marker,Marker\\n,Name,Hand:tip,Hand:tip,Hand:tip\\n"
+    ...     ",ID,1,1,1\\n,,Position,Position,Position\\n"
+    ...     "Frame,Time (Seconds),X,Y,Z\\n0,0.00,0.01,0.02,0.03\\n1,0.01,,,\\n")
+    >>> rec = read_motive_csv(f)
+    >>> rec.names, rec.rate, rec.markers[0, 0], rec.mask[:, 0]
+    (('Hand:tip',), 100.0, array([10., 20., 30.]), array([ True, False]))
+    """
+    path = Path(path)
+    text = read_text(path)
+    lines = text.split("\n")
+    meta = _format_line(path, lines[0])
+    scale, source_units = _units(path, meta, units)
+
+    rows = {}  # label -> (line number, cells)
+    component = axis = None
+    for k in range(1, min(len(lines), MAX_HEADER_LINES)):
+        cells = _split(lines[k])
+        if not any(cells):
+            continue  # the blank line after the format line
+        if cells[0].lower() == "frame":
+            axis = (k + 1, cells)
+            break
+        label = cells[1].lower() if len(cells) > 1 and cells[0] == "" else None
+        if label in _LABELLED_ROWS:
+            rows[label] = (k + 1, cells)
+        elif label == "":
+            component = (k + 1, cells)
+        else:
+            raise DataFileError(
+                path, f"broken Motive header: unexpected row {lines[k][:40]!r} (expected "
+                "',Type,...', ',Name,...', ',ID,...', ',,Position,...' or 'Frame,Time,...')",
+                line=k + 1, column=1,
+            )
+    if axis is None:
+        raise DataFileError(
+            path, f"broken Motive header: no 'Frame,Time (Seconds),X,Y,Z,...' row in the first "
+            f"{MAX_HEADER_LINES} lines", line=min(len(lines), MAX_HEADER_LINES),
+        )
+    axis_line, axis_cells = axis
+    for label in ("type", "name"):
+        if label not in rows:
+            raise DataFileError(
+                path, f"broken Motive header: no ',{label.capitalize()},...' row before the "
+                "'Frame' row", line=axis_line,
+            )
+    if component is None:
+        raise DataFileError(
+            path, "broken Motive header: no ',,Position,...' row before the 'Frame' row",
+            line=axis_line,
+        )
+    if len(axis_cells) < 2 or not axis_cells[1].lower().startswith("time"):
+        raise DataFileError(path, "broken Motive header: the second column should be "
+                            "'Time (Seconds)'", line=axis_line, column=2)
+    n_columns = len(axis_cells)
+    for line_no, cells in [*rows.values(), component]:
+        if len(cells) > n_columns:
+            raise DataFileError(
+                path, f"broken Motive header: {len(cells)} columns, but the 'Frame' row has "
+                f"{n_columns}", line=line_no, column=n_columns + 1,
+            )
+
+    def cell(row, j):
+        cells = row[1]
+        return cells[j] if j < len(cells) else ""
+
+    types = (types,) if isinstance(types, str) else tuple(types)
+    wanted = {str(t).lower() for t in types}
+    if not wanted:
+        raise CondyleError("Expected at least one Motive column type in `types`.")
+    groups = []  # (name, type, first column)
+    present = []
+    j = 2
+    while j < n_columns:
+        kind = cell(rows["type"], j)
+        if kind and kind not in present:
+            present.append(kind)
+        if kind.lower() in wanted and cell(component, j).lower() == "position":
+            got = [axis_cells[j + d].upper() if j + d < n_columns else "" for d in range(3)]
+            same = all(cell(rows["name"], j + d) == cell(rows["name"], j) and
+                       cell(component, j + d).lower() == "position" for d in range(3)
+                       if j + d < n_columns)
+            if got != ["X", "Y", "Z"] or not same:
+                raise DataFileError(
+                    path, f"broken Motive header: the Position of {cell(rows['name'], j)!r} "
+                    f"should have columns X, Y, Z, got {', '.join(got)}",
+                    line=axis_line, column=j + 1,
+                )
+            groups.append((cell(rows["name"], j), kind, j))
+            j += 3
+        else:
+            j += 1
+    if not groups:
+        raise DataFileError(
+            path, f"no Position columns of type {', '.join(sorted(repr(t) for t in types))}; "
+            f"the file has {', '.join(present) if present else 'no typed columns'} "
+            "(choose with `types=`)", line=rows["type"][0],
+        )
+    names = _unique_names(groups)
+
+    usecols = [0, 1] + [g[2] + d for g in groups for d in range(3)]
+    body = "\n".join(lines[axis_line:])
+    values = parse_block(path, body, n_columns, delimiter=",", first_line=axis_line + 1,
+                         allow_empty=True, usecols=usecols)
+    for col, what in ((0, "frame number"), (1, "time")):
+        bad = ~np.isfinite(values[:, col])
+        if col == 0:
+            bad |= values[:, 0] != np.round(values[:, 0])
+        if bad.any():
+            row = int(np.argmax(bad))
+            line_no = _data_line(lines, axis_line, row)
+            raise DataFileError(path, f"the {what} is empty or not valid", line=line_no,
+                                column=col + 1)
+    markers = values[:, 2:].reshape(values.shape[0], len(groups), 3) * scale
+    rate = _rate(meta)
+    return Recording(markers, names, path=str(path), frame_numbers=values[:, 0],
+                     times=values[:, 1], rate=rate, source_units=source_units,
+                     format="motive-csv")
+
+
+def _units(path, meta, units):
+    """(mm per unit, unit name) from ``Length Units``, else from ``units``."""
+    if "length units" in meta:
+        value, column = meta["length units"]
+        if value.strip().lower() not in UNITS_TO_MM:
+            raise DataFileError(path, f"unknown Length Units {value!r} (expected Millimeters, "
+                                "Centimeters or Meters)", line=1, column=column)
+        scale = UNITS_TO_MM[value.strip().lower()]
+        if units is not None and units_scale(units) != scale:
+            raise DataFileError(path, f"the file's Length Units are {value!r}, not {units!r}",
+                                line=1, column=column)
+        return scale, value
+    if units is None:
+        raise DataFileError(path, "the format line gives no Length Units; pass units= "
+                            "('mm', 'cm' or 'm')", line=1)
+    return units_scale(units), str(units)
+
+
+def _rate(meta):
+    for key in ("export frame rate", "capture frame rate"):
+        if key in meta:
+            try:
+                rate = float(meta[key][0])
+            except ValueError:
+                continue
+            if np.isfinite(rate) and rate > 0:
+                return rate
+    return None
+
+
+def _unique_names(groups):
+    names = [g[0] for g in groups]
+    if len(set(names)) == len(names):
+        return names
+    names = [n if names.count(n) == 1 else f"{n} [{kind}]" for n, kind, _ in groups]
+    seen = {}
+    out = []
+    for n in names:
+        seen[n] = seen.get(n, 0) + 1
+        out.append(n if names.count(n) == 1 else f"{n} #{seen[n]}")
+    return out
+
+
+def _data_line(lines, axis_line, row):
+    """The 1-based line number of data row ``row`` (0-based, blanks skipped)."""
+    seen = -1
+    for k in range(axis_line, len(lines)):
+        stripped = lines[k].strip()
+        if stripped and not stripped.startswith("#"):
+            seen += 1
+            if seen == row:
+                return k + 1
+    return None
