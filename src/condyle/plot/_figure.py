@@ -15,7 +15,7 @@ import numpy as np
 from .._validation import CondyleError
 from ..tables import atomic_write
 
-__all__ = ["DPI", "new_figure", "save_figure", "set_equal_3d"]
+__all__ = ["DPI", "label_3d", "new_figure", "plane_axes", "save_figure", "set_equal_3d"]
 
 #: Resolution of saved figures, dots per inch (modest: the report embeds them).
 DPI = 100
@@ -78,3 +78,48 @@ def label_3d(ax, unit="mm", nticks=5):
     ax.set_xlabel(f"x ({unit})")
     ax.set_ylabel(f"y, to palm ({unit})")
     ax.set_zlabel(f"z, along metacarpal ({unit})")
+
+
+def plane_axes(points):
+    """Two axes to draw a path ``(n, 3)`` mm on: the plane it lies in.
+
+    A path in a coordinate plane (the paper's heart lies in y = 60, its circle
+    in z = 40) is drawn on those two coordinates; any other on its two
+    principal directions through its mean.
+
+    Returns
+    -------
+    project : callable
+        Maps points ``(m, 3)`` to ``(u, v)``, two arrays ``(m,)`` mm.
+    labels : (str, str)
+        Axis labels with units.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 2 * np.pi, 50)
+    >>> project, labels = plane_axes(np.stack([np.cos(t), 0 * t + 60, np.sin(t)], axis=1))
+    >>> labels
+    ('x (mm)', 'z (mm)')
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    spread = np.ptp(pts, axis=0) if len(pts) else np.ones(3)
+    flat = np.flatnonzero(spread <= 1e-6 * max(float(spread.max()), 1e-12))
+    if len(flat) >= 1:
+        keep = [k for k in range(3) if k != flat[0]]
+
+        def project(p):
+            p = np.asarray(p, dtype=float).reshape(-1, 3)
+            return p[:, keep[0]], p[:, keep[1]]
+
+        return project, tuple(f"{'xyz'[k]} (mm)" for k in keep)
+    mean = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - mean, full_matrices=False)
+    basis = vt[:2]
+
+    def project(p):
+        q = (np.asarray(p, dtype=float).reshape(-1, 3) - mean) @ basis.T
+        return q[:, 0], q[:, 1]
+
+    return project, ("first principal direction (mm)", "second principal direction (mm)")
+

@@ -59,7 +59,7 @@ def finger_geometry(finger, theta):
     >>> g = finger_geometry(Finger.paper(), np.zeros(4))
     >>> g["chain"][-1]
     array([ 0.,  0., 89.])
-    >>> np.ptp(g["ellipses"]["mcp"][:, 2])   # the MCP circle's diameter, 2 * c2
+    >>> float(np.ptp(g["ellipses"]["mcp"][:, 2]))   # the MCP circle's diameter, 2 * c2
     14.0
     """
     if not isinstance(finger, Finger):
@@ -243,8 +243,8 @@ def plot_finger(finger, theta, *, compare_circular=True, degrees=False, title=No
     Examples
     --------
     >>> fig = plot_finger(Finger.paper_elliptic(), [10, 30, 40, 20], degrees=True)
-    >>> len(fig.axes)
-    4
+    >>> len(fig.axes)   # two 3-D views and the flexion plane
+    3
     """
     theta = as_angles(theta)
     if theta.shape != (4,):

@@ -1,0 +1,151 @@
+"""The finger following a path, as an animated GIF (matplotlib's animation and Pillow)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import CondyleError, as_angles, as_points, as_positive
+from ..finger import Finger
+from ._figure import BAD_COLOR, ELLIPTIC_COLOR, TARGET_COLOR, label_3d, new_figure, set_equal_3d
+from .finger import METACARPAL_SHOWN, FingerDrawing, finger_geometry
+
+__all__ = ["DEFAULT_FPS", "MAX_FRAMES", "animate_finger"]
+
+#: Frames per second of the GIF by default.
+DEFAULT_FPS = 20
+#: Most frames written: longer paths are subsampled evenly (a GIF of 600 3-D frames is
+#: slow to render and large, and adds nothing to the picture).
+MAX_FRAMES = 120
+#: Resolution of the animation's frames, dots per inch (kept small: a GIF holds every frame).
+ANIMATION_DPI = 80
+
+
+def animate_finger(finger, theta, path, *, targets=None, reached=None, fps=DEFAULT_FPS,
+                   max_frames=MAX_FRAMES, title=None, elev=18.0, azim=-62.0,
+                   dpi=ANIMATION_DPI):
+    """Write a GIF of the finger moving through the poses ``theta``.
+
+    The finger is drawn as in :func:`~condyle.plot.plot_finger` (bones,
+    ellipses, contact points); its fingertip leaves a trace, drawn over the
+    desired path when ``targets`` are given. The file is written whole or not
+    at all.
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger.
+    theta : array_like, shape (n, 4)
+        Poses along the path, rad.
+    path : str or Path
+        The output ``.gif``.
+    targets : array_like, shape (n, 3), optional
+        The desired fingertip path, mm.
+    reached : array_like of bool, shape (n,), optional
+        Whether each pose reached its target; the others are marked.
+    fps : int
+        Frames per second.
+    max_frames : int
+        At most this many frames (poses are subsampled evenly, the last kept).
+    title : str, optional
+        Title over the axes.
+    elev, azim : float
+        View angles, degrees.
+    dpi : int
+        Resolution of each frame.
+
+    Returns
+    -------
+    Path
+        The GIF written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = Finger.paper()
+    >>> theta = f.couple(0.0, np.linspace(0.0, 1.0, 6), 0.5)
+    >>> out = animate_finger(f, theta, pathlib.Path(tempfile.mkdtemp()) / "flex.gif", fps=5)
+    >>> from PIL import Image
+    >>> Image.open(out).n_frames
+    6
+    """
+    if not isinstance(finger, Finger):
+        raise CondyleError(f"Expected `finger` to be a Finger, got {type(finger).__name__}.")
+    theta = as_angles(theta)
+    if theta.ndim != 2 or theta.shape[0] < 1:
+        raise CondyleError(f"Expected `theta` to have shape (n, 4), got {theta.shape}.")
+    n = theta.shape[0]
+    if targets is not None:
+        targets = as_points(targets, "targets")
+        if targets.shape != (n, 3):
+            raise CondyleError(f"Expected `targets` to have shape ({n}, 3), got {targets.shape}.")
+    if reached is not None:
+        reached = np.asarray(reached, dtype=bool)
+        if reached.shape != (n,):
+            raise CondyleError(f"Expected `reached` to have shape ({n},), got {reached.shape}.")
+    fps = int(as_positive(fps, "fps"))
+    max_frames = int(as_positive(max_frames, "max_frames"))
+    if fps < 1 or max_frames < 1:
+        raise CondyleError("Expected `fps` and `max_frames` to be at least 1.")
+    path = Path(path)
+    if path.suffix.lower() != ".gif":
+        raise CondyleError(f"{path}: the animation is written as a GIF; name it *.gif.")
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise CondyleError(f"{path}: the folder {directory} does not exist.")
+
+    from matplotlib.animation import PillowWriter
+
+    frames = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
+    tips = finger.fk(theta)
+    # No layout engine: it would rerun on every frame, and the frame never changes.
+    fig = new_figure(6.4, 6.0, dpi=dpi, layout=None)
+    fig.subplots_adjust(left=0.02, right=0.95, bottom=0.04, top=0.93)
+    ax = fig.add_subplot(projection="3d")
+    if targets is not None:
+        ax.plot(*targets.T, color=TARGET_COLOR, lw=2.0, alpha=0.4, label="desired path")
+        if reached is not None and not reached.all():
+            ax.plot(*targets[~reached].T, ls="", marker="x", color=BAD_COLOR, ms=4,
+                    label="not reached")
+    trace = ax.plot([], [], [], color=ELLIPTIC_COLOR, lw=1.2, label="fingertip")[0]
+    drawing = FingerDrawing(ax, finger, theta[0], metacarpal=METACARPAL_SHOWN)
+    # Frame the whole motion once, so the axes do not jump between frames.
+    geometry = finger_geometry(finger, theta[frames])
+    framing = [geometry["chain"].reshape(-1, 3), tips,
+               np.array([[0.0, 0.0, -METACARPAL_SHOWN]])]
+    framing += [e.reshape(-1, 3) for e in geometry["ellipses"].values()]
+    if targets is not None:
+        framing.append(targets)
+    set_equal_3d(ax, np.concatenate(framing))
+    ax.view_init(elev=elev, azim=azim)
+    label_3d(ax)
+    ax.legend(loc="upper left", fontsize=8)
+    heading = ax.set_title(title or "")
+
+    def draw(k):
+        i = frames[k]
+        drawing.update(theta[i])
+        trace.set_data_3d(tips[: i + 1, 0], tips[: i + 1, 1], tips[: i + 1, 2])
+        deg = ", ".join(f"{v:.0f}" for v in np.degrees(theta[i]))
+        prefix = f"{title}: " if title else ""
+        heading.set_text(f"{prefix}point {i + 1}/{n}, \u03b8 = ({deg})\u00b0")
+
+    # PillowWriter writes to a file name: write beside the target, then move it in place.
+    # Driving the writer directly (not FuncAnimation) draws each frame once, not twice.
+    tmp = directory / f".{path.name}.{os.getpid()}.tmp.gif"
+    try:
+        writer = PillowWriter(fps=fps)
+        with writer.saving(fig, tmp, dpi):
+            for k in range(len(frames)):
+                draw(k)
+                writer.grab_frame()
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return path
+
