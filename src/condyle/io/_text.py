@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -122,8 +123,11 @@ def parse_block(path, text, n_columns, *, delimiter=None, first_line=1, allow_em
     if allow_empty and delimiter == ",":
         text = _EMPTY_FIELD.sub("nan", text)
     try:
-        values = np.loadtxt(io.StringIO(text), delimiter=delimiter, ndmin=2, comments="#",
-                            usecols=usecols, dtype=float)
+        with warnings.catch_warnings():
+            # An empty block is reported below, as a DataFileError.
+            warnings.filterwarnings("ignore", message=".*input contained no data")
+            values = np.loadtxt(io.StringIO(text), delimiter=delimiter, ndmin=2, comments="#",
+                                usecols=usecols, dtype=float)
     except ValueError:
         values = None
     if values is not None and values.shape[0] == 0:
