@@ -1,0 +1,157 @@
+"""``condyle reproduce``, ``condyle animate`` and ``condyle demo``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .._validation import CondyleError
+from ._common import add_finger_option, load_finger
+
+#: Where ``condyle demo`` looks for the paper's recordings, relative to the current folder.
+DEMO_DATA = "../shared/data"
+DEMO_OUT = "demo-output"
+REPRODUCE_OUT = "condyle-report"
+TRAJECTORIES = ("heart", "circle", "line", "square")
+IK_METHODS = ("newton", "pcl")
+
+_REPRODUCE_HELP = """\
+Run every experiment of the paper and write a report: report.md, report.html
+(self-contained, figures embedded), results.json and the figures as PNG, into
+the -o folder. The report's table puts each published number beside condyle's,
+from the paper's procedure and from condyle's better one.
+
+The experiments on recorded data need the paper's recordings (Data1.mat,
+Circle.txt, rectangular.txt) in the --data folder; without --data, or when a
+file is missing, those experiments are listed as skipped and the simulations
+still run. An experiment that fails (e.g. on a corrupt file) is reported with
+the reason and the others run. Progress goes to stderr, one line per
+experiment. Exit status: 0 when no experiment failed, 1 when any did (the
+report is written either way), 2 on a bad option.
+"""
+
+_ANIMATE_HELP = """\
+Solve the inverse kinematics of one of the paper's trajectories and write a
+GIF of the finger following it: bones, each joint's ellipse, the desired path
+and the fingertip's trace. Points the IK could not reach are marked.
+Long paths are subsampled to at most --max-frames frames.
+"""
+
+_DEMO_HELP = f"""\
+What `make demo` runs: `condyle reproduce` on the paper's recordings in
+{DEMO_DATA} (relative to the current folder) when that folder exists, else
+on the simulated experiments alone; then prints where the report is.
+"""
+
+
+def register(sub):
+    r = sub.add_parser("reproduce", help="run the paper's experiments and write the report",
+                       description=_REPRODUCE_HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    r.add_argument("--data", metavar="DIR",
+                   help="folder of the paper's recordings (default: none, simulations only)")
+    r.add_argument("-o", "--output", metavar="DIR", default=REPRODUCE_OUT,
+                   help=f"output folder, created if needed (default: {REPRODUCE_OUT})")
+    r.add_argument("--only", metavar="NAME[,NAME...]",
+                   help="run only these experiments (names as in the progress lines)")
+    r.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    r.set_defaults(func=run_reproduce)
+
+    a = sub.add_parser("animate", help="a GIF of the finger following a trajectory",
+                       description=_ANIMATE_HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    a.add_argument("--trajectory", required=True, choices=TRAJECTORIES,
+                   help="the path: the paper's heart or circle, or a line or a square")
+    add_finger_option(a)
+    a.add_argument("--method", choices=IK_METHODS, default="newton",
+                   help="IK: newton (root finding, exact) or pcl (nearest of the paper's "
+                        "point cloud) (default: newton)")
+    a.add_argument("-o", "--output", required=True, metavar="OUT.gif", help="the GIF to write")
+    a.add_argument("--fps", type=int, default=None, metavar="N",
+                   help="frames per second (default: 20)")
+    a.add_argument("--max-frames", type=int, default=None, metavar="N",
+                   help="at most N frames (default: 120)")
+    a.set_defaults(func=run_animate)
+
+    d = sub.add_parser("demo", help="reproduce the paper on ../shared/data, or the simulations",
+                       description=_DEMO_HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    d.add_argument("--data", metavar="DIR", default=DEMO_DATA,
+                   help=f"folder of the paper's recordings (default: {DEMO_DATA}); "
+                        "when it does not exist only the simulations run")
+    d.add_argument("-o", "--output", metavar="DIR", default=DEMO_OUT,
+                   help=f"output folder (default: {DEMO_OUT})")
+    d.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    d.set_defaults(func=run_demo)
+
+
+def _progress(quiet):
+    if quiet:
+        return None
+
+    def say(line):
+        print(line, file=sys.stderr, flush=True)
+
+    return say
+
+
+def _summary(report, command):
+    print(f"condyle {command}: {report.message}")
+    for o in report.failed:
+        print(f"  failed: {o.name}: {o.reason}")
+    for o in report.skipped:
+        print(f"  skipped: {o.name}: {o.reason}")
+    print(f"Report: {report.paths['html']} (and {report.paths['md'].name}, "
+          f"{report.paths['json'].name} and the figures in {report.out_dir})")
+    return 0 if report.success else 1
+
+
+def run_reproduce(args):
+    from ..report import reproduce
+
+    only = None
+    if args.only:
+        only = [n.strip() for n in args.only.split(",") if n.strip()]
+        if not only:
+            raise CondyleError(f"--only {args.only!r}: expected experiment names.")
+    report = reproduce(args.data, args.output, experiments=only,
+                       progress=_progress(args.quiet))
+    return _summary(report, "reproduce")
+
+
+def run_demo(args):
+    from ..report import reproduce
+
+    data = Path(args.data)
+    if not data.is_dir():
+        print(f"condyle demo: no data folder at {data} (from {Path.cwd()}); "
+              "running the simulated experiments only.", file=sys.stderr)
+        data = None
+    report = reproduce(data, args.output, progress=_progress(args.quiet))
+    return _summary(report, "demo")
+
+
+def run_animate(args):
+    from ..plot.animate import DEFAULT_FPS, MAX_FRAMES, animate_finger
+    from ..report.paper import solve_trajectory
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".gif":
+        raise CondyleError(f"-o {args.output}: the animation is a GIF; name it *.gif.")
+    if out.parent and not out.parent.exists():
+        raise CondyleError(f"-o {args.output}: the folder {out.parent} does not exist.")
+    fps = DEFAULT_FPS if args.fps is None else args.fps
+    if fps < 1:
+        raise CondyleError(f"--fps {args.fps}: expected a positive number of frames per second.")
+    frames = MAX_FRAMES if args.max_frames is None else args.max_frames
+    if frames < 1:
+        raise CondyleError(f"--max-frames {args.max_frames}: expected a positive number.")
+    finger = load_finger(args.finger)
+    targets, theta, reached = solve_trajectory(finger, args.trajectory, args.method)
+    animate_finger(finger, theta, out, targets=targets, reached=reached, fps=fps,
+                   max_frames=frames, title=f"{args.trajectory}, {args.method} IK")
+    n_bad = int((~reached).sum())
+    note = f"; {n_bad} of {len(reached)} points not reached (marked)" if n_bad else ""
+    print(f"condyle animate: wrote {out} ({min(len(theta), frames)} frames at {fps} fps{note})")
+    return 0
