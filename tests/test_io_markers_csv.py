@@ -87,6 +87,13 @@ def test_empty_cells_columns_in_any_order_extra_columns_and_units(tmp_path):
     assert rec.source_units == "cm"
 
 
+def test_cells_of_blanks_are_dropped_points(tmp_path):
+    f = tmp_path / "m.csv"
+    f.write_text("a_x,a_y,a_z\n1,2,3\n  , \t,\n")
+    rec = read_markers_csv(f)
+    assert rec.mask[:, 0].tolist() == [True, False]
+
+
 def test_without_frame_column_rows_are_numbered(tmp_path):
     f = tmp_path / "m.csv"
     f.write_text("a_x,a_y,a_z\n1,2,3\n4,5,6\n")

@@ -19,9 +19,33 @@ from .._validation import DataFileError
 __all__ = ["parse_block", "read_text"]
 
 # An empty (or blank) field of a comma-separated line: Motive and spreadsheets
-# write a dropped marker's coordinates as empty cells.
-# (Blank lines are left alone: they are skipped.)
+# write a dropped marker's coordinates as empty cells. Blank lines are left
+# alone (they are skipped). The regex is the general case; _fill_empty the
+# fast one for truly empty cells (str.replace runs in C, ~4x the regex).
 _EMPTY_FIELD = re.compile(r"(?:^|(?<=,))[ \t]*(?=,)|(?<=,)[ \t]*$", flags=re.MULTILINE)
+
+
+def _fill_empty(text):
+    """``text`` with every empty comma-separated field replaced by ``nan``."""
+    # Two passes: str.replace does not overlap, so ",,," needs the second.
+    text = text.replace(",,", ",nan,").replace(",,", ",nan,")
+    text = text.replace(",\n", ",nan\n").replace("\n,", "\nnan,")
+    if text.startswith(","):
+        text = "nan" + text
+    if text.endswith(","):
+        text += "nan"
+    return text
+
+
+def _loadtxt(text, delimiter, usecols):
+    try:
+        with warnings.catch_warnings():
+            # An empty block is reported by the caller, as a DataFileError.
+            warnings.filterwarnings("ignore", message=".*input contained no data")
+            return np.loadtxt(io.StringIO(text), delimiter=delimiter, ndmin=2, comments="#",
+                              usecols=usecols, dtype=float)
+    except ValueError:
+        return None
 
 
 def read_text(path):
@@ -120,16 +144,12 @@ def parse_block(path, text, n_columns, *, delimiter=None, first_line=1, allow_em
         With the line and column of a wrong column count, a non-numeric or an
         infinite cell; also for a block without rows.
     """
-    if allow_empty and delimiter == ",":
+    fill = allow_empty and delimiter == ","
+    values = _loadtxt(_fill_empty(text) if fill else text, delimiter, usecols)
+    if fill and values is None:
+        # Perhaps cells of blanks: the general (slower) substitution.
         text = _EMPTY_FIELD.sub("nan", text)
-    try:
-        with warnings.catch_warnings():
-            # An empty block is reported below, as a DataFileError.
-            warnings.filterwarnings("ignore", message=".*input contained no data")
-            values = np.loadtxt(io.StringIO(text), delimiter=delimiter, ndmin=2, comments="#",
-                                usecols=usecols, dtype=float)
-    except ValueError:
-        values = None
+        values = _loadtxt(text, delimiter, usecols)
     if values is not None and values.shape[0] == 0:
         raise DataFileError(path, "no data rows", line=first_line)
     ok = values is not None

@@ -37,12 +37,16 @@ _TIME_NAMES = ("time", "time_s", "time (s)", "time (seconds)", "t")
 
 def _header(path, text):
     """(line number, header cells, text of the rows after it)."""
-    lines = text.split("\n")
-    for k, line in enumerate(lines):
+    pos, lineno = 0, 1
+    while pos < len(text):
+        end = text.find("\n", pos)
+        end = len(text) if end < 0 else end
+        line = text[pos:end]
         stripped = line.strip()
         if stripped and not stripped.startswith("#"):
             cells = [c.strip() for c in next(csv.reader([line]))]
-            return k + 1, cells, "\n".join(lines[k + 1:])
+            return lineno, cells, text[end + 1:]
+        pos, lineno = end + 1, lineno + 1
     raise DataFileError(path, "the file is empty; expected a header row like frame,mcp_x,...")
 
 

@@ -100,8 +100,13 @@ def read_motive_csv(path, *, types=("Marker",), units=None):
     (('Hand:tip',), 100.0, array([10., 20., 30.]), array([ True, False]))
     """
     path = Path(path)
+    types = (types,) if isinstance(types, str) else tuple(types)
+    wanted = {str(t).lower() for t in types}
+    if not wanted:
+        raise CondyleError("Expected at least one Motive column type in `types`.")
     text = read_text(path)
-    lines = text.split("\n")
+    # Only the header's lines are split off; the rows go to numpy as one block.
+    lines = text.split("\n", MAX_HEADER_LINES)
     meta = _format_line(path, lines[0])
     scale, source_units = _units(path, meta, units)
 
@@ -157,10 +162,6 @@ def read_motive_csv(path, *, types=("Marker",), units=None):
         cells = row[1]
         return cells[j] if j < len(cells) else ""
 
-    types = (types,) if isinstance(types, str) else tuple(types)
-    wanted = {str(t).lower() for t in types}
-    if not wanted:
-        raise CondyleError("Expected at least one Motive column type in `types`.")
     groups = []  # (name, type, first column)
     present = []
     j = 2
@@ -192,7 +193,7 @@ def read_motive_csv(path, *, types=("Marker",), units=None):
     names = _unique_names(groups)
 
     usecols = [0, 1] + [g[2] + d for g in groups for d in range(3)]
-    body = "\n".join(lines[axis_line:])
+    body = text[sum(len(line) + 1 for line in lines[:axis_line]):]
     values = parse_block(path, body, n_columns, delimiter=",", first_line=axis_line + 1,
                          allow_empty=True, usecols=usecols)
     for col, what in ((0, "frame number"), (1, "time")):
@@ -201,7 +202,7 @@ def read_motive_csv(path, *, types=("Marker",), units=None):
             bad |= values[:, 0] != np.round(values[:, 0])
         if bad.any():
             row = int(np.argmax(bad))
-            line_no = _data_line(lines, axis_line, row)
+            line_no = _data_line(text.split("\n"), axis_line, row)
             raise DataFileError(path, f"the {what} is empty or not valid", line=line_no,
                                 column=col + 1)
     markers = values[:, 2:].reshape(values.shape[0], len(groups), 3) * scale
