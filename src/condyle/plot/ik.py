@@ -72,7 +72,7 @@ def plot_ik(targets, solutions, *, title=None):
     Returns
     -------
     matplotlib.figure.Figure
-        ``550 * len(solutions) + 100`` x 1000 pixels at the default dpi.
+        ``550 * len(solutions) + 50`` x 1000 pixels at the default dpi.
 
     Examples
     --------
