@@ -198,6 +198,8 @@ def _set_cell(lines, line, column, value):
          "line 3, column 20: broken Motive header: 20 columns, but the 'Frame' row has 19"),
         (lambda ls: _set_cell(ls, 7, 20, "Q"),
          r"line 7, column 18: .*Position of 'Hand:tip' should have columns X, Y, Z, got X, Y, Q"),
+        (lambda ls: _set_cell(ls, 4, 19, '"Hand:other"'),
+         r"line 4, column 18: .*Position X, Y, Z of 'Hand:tip' do not share one name"),
         (lambda ls: ls.__setitem__(9, ls[9] + ",1.0"),
          "line 10, column 21: expected 20 columns, found 21"),
         (lambda ls: ls.__setitem__(10, ls[10][: ls[10].rfind(",")]),

@@ -45,8 +45,8 @@ def _format_line(path, first):
     cells = _split(first)
     if not cells or cells[0].lower() != "format version":
         raise DataFileError(
-            path, "not a Motive CSV export: the first line should start with 'Format Version'",
-            line=1, column=1,
+            path, "not a Motive CSV export: the first line should start with 'Format Version' "
+            "(export with Motive's header information on)", line=1, column=1,
         )
     return {cells[i].lower(): (cells[i + 1], i + 2) for i in range(0, len(cells) - 1, 2)}
 
@@ -174,11 +174,17 @@ def read_motive_csv(path, *, types=("Marker",), units=None):
             same = all(cell(rows["name"], j + d) == cell(rows["name"], j) and
                        cell(component, j + d).lower() == "position" for d in range(3)
                        if j + d < n_columns)
-            if got != ["X", "Y", "Z"] or not same:
+            if got != ["X", "Y", "Z"]:
                 raise DataFileError(
                     path, f"broken Motive header: the Position of {cell(rows['name'], j)!r} "
                     f"should have columns X, Y, Z, got {', '.join(got)}",
                     line=axis_line, column=j + 1,
+                )
+            if not same:
+                raise DataFileError(
+                    path, f"broken Motive header: the Position X, Y, Z of "
+                    f"{cell(rows['name'], j)!r} do not share one name and component",
+                    line=rows["name"][0], column=j + 1,
                 )
             groups.append((cell(rows["name"], j), kind, j))
             j += 3
