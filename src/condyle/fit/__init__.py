@@ -1,0 +1,42 @@
+"""Fits of joint models to recorded motion.
+
+Planar joint fits (:mod:`condyle.fit.planar`): circles and ellipses through a
+joint's trajectory with the paper's error measure; best-fit planes
+(:mod:`condyle.fit.plane`); k-fold cross-validation (:mod:`condyle.fit.crossval`).
+"""
+
+from .crossval import CrossValidation, ModelComparison, compare_models, cross_validate, kfold
+from .planar import (
+    METHODS,
+    PAPER_SOLVERS,
+    CircleFit,
+    EllipseFit,
+    ellipse_distance,
+    ellipse_points,
+    fit_circle,
+    fit_ellipse,
+    paper_errors,
+    paper_mse,
+)
+from .plane import Plane, fit_plane, project_to_plane
+
+__all__ = [
+    "METHODS",
+    "PAPER_SOLVERS",
+    "CircleFit",
+    "CrossValidation",
+    "EllipseFit",
+    "ModelComparison",
+    "Plane",
+    "compare_models",
+    "cross_validate",
+    "ellipse_distance",
+    "ellipse_points",
+    "fit_circle",
+    "fit_ellipse",
+    "fit_plane",
+    "kfold",
+    "paper_errors",
+    "paper_mse",
+    "project_to_plane",
+]

@@ -1,0 +1,998 @@
+"""Circle and ellipse fits of a joint's planar trajectory, and the paper's error measure.
+
+A joint that turns in one plane moves a distal point (a marker on the next
+bone) on a curve about the joint's centre of rotation: a circle for an ordinary
+revolute joint, an ellipse for the paper's elliptic joint. This module fits
+either curve to the points ``xy`` (n, 2) in mm, with the centre given (the
+paper took it from the skin creases) or fitted, and the ellipse axis-aligned
+(semi-axis ``a`` on x, ``b`` on y, the paper's) or rotated.
+
+The paper's error measure (section III-C): a point's error is its distance from
+the model point at its angle ``t``, ``(a cos t, b sin t)``, over that model
+point's distance from the centre; the MSE is the mean of the squared errors.
+The paper takes ``t = atan(y / x)`` folded into [0, pi); condyle takes the
+polar angle ``atan2(y, x)``, which is the same angle for every point with
+``y >= 0`` (all of the paper's data) and, unlike the fold, does not compare a
+point below the centre with the model point on the opposite side
+(:func:`paper_errors` offers the fold, ``fold=True``).
+
+The measure takes the polar angle of the point as the *parametric* angle of
+the model point, so it is not zero on the ellipse itself: a point
+``(a cos s, b sin s)`` of the ellipse has polar angle ``atan(b tan s / a)``,
+not ``s``. Minimising it (``"metric"``) therefore does not recover an ellipse
+that the points lie on exactly (a 40 x 30 mm ellipse comes back as about
+37.4 x 32.3), and it penalises eccentric ellipses; ``"geometric"`` recovers
+it. ``paper_errors(..., point="radial")`` scores against the ellipse's point
+on the ray through the data point instead (the contact point of the joint
+model at that joint angle), ``|sqrt((u/a)^2 + (v/b)^2) - 1|``, which is zero
+on the curve; on a circle the two agree.
+
+Three methods:
+
+``"paper"``
+    The authors' procedure as it was. Circle: the one radius that solves
+    ``sum(x^2 + y^2) / r^2 = n``, i.e. the root mean square radius. Ellipse:
+    one equation ``sum(x^2) / a^2 + sum(y^2) / b^2 = n`` for two unknowns,
+    solved from ``(a, b) = (10, 5)``. The equation is underdetermined (every
+    point of a curve in the (a, b) plane solves it) and the answer depends on
+    the solver (``solver=``, see :data:`PAPER_SOLVERS`). MATLAB's ``fsolve``,
+    given a non-square system, falls back from trust-region-dogleg to
+    Levenberg-Marquardt; ``"levenberg-marquardt"`` emulates that and,
+    like the minimum-norm Gauss-Newton step, reproduces the published ellipse
+    MSE 0.0196 on the paper's data; scipy's ``"trf"`` lands elsewhere on the
+    curve (0.0194). Needs the centre; axis-aligned only.
+``"metric"``
+    Minimises the paper's measure itself (well posed: as many residuals as
+    points), the lowest MSE the model can reach on that measure.
+``"geometric"`` (the default)
+    Minimises the orthogonal (shortest) distance of the points from the curve,
+    in mm: the consistent estimator, which recovers a known curve.
+
+Every fit returns a frozen result (:class:`CircleFit`, :class:`EllipseFit`)
+with the parameters, the per-point errors of the paper's measure, their MSE,
+the signed geometric distances, ``success``/``converged`` and a one-line
+``message``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .._validation import CondyleError, as_finite_array
+
+__all__ = [
+    "METHODS",
+    "PAPER_SOLVERS",
+    "PAPER_START",
+    "SCORES",
+    "CircleFit",
+    "EllipseFit",
+    "ellipse_distance",
+    "ellipse_points",
+    "fit_circle",
+    "fit_ellipse",
+    "paper_errors",
+    "paper_mse",
+]
+
+#: The fitting methods.
+METHODS = ("paper", "metric", "geometric")
+#: Per-point scores of a fit: the paper's measure, its radial variant (zero on the
+#: curve), and the signed orthogonal distance in mm.
+SCORES = ("paper", "radial", "distance")
+#: Solvers for the paper's underdetermined ellipse equation.
+PAPER_SOLVERS = ("levenberg-marquardt", "gauss-newton", "trf", "dogbox")
+#: The paper's start for its ellipse equation, (a, b) mm.
+PAPER_START = (10.0, 5.0)
+#: Iteration bound of the paper-method solvers (MATLAB's fsolve default MaxIterations).
+PAPER_MAX_ITER = 400
+#: Initial damping of the Levenberg-Marquardt emulation (MATLAB's InitDamping).
+PAPER_LM_DAMPING = 1e-2
+#: The paper's equation counts as solved when |F| <= PAPER_RTOL * n.
+PAPER_RTOL = 1e-12
+#: Bound on residual evaluations of the well-posed fits (a free rotated ellipse on
+#: a short arc converges slowly, in about 170).
+MAX_NFEV = 500
+#: ftol, xtol and gtol of scipy's least_squares for the well-posed fits.
+LSQ_TOL = 1e-10
+#: A fit whose semi-axes outgrow this multiple of the points' extent is stopped as
+#: diverging: an arc too short or too flat to determine a free centre.
+DIVERGENCE_FACTOR = 20.0
+#: Fixed-point iterations, then Newton steps, of the closest-point search.
+FOOT_ITERATIONS = 4
+FOOT_NEWTON_STEPS = 3
+# Points closer than this to the centre (mm^2) have no direction; avoid 0/0.
+_TINY = 1e-300
+
+
+# --------------------------------------------------------------------------- the measure
+
+
+def _local(xy, centre, rotation):
+    """Coordinates (u, v) of ``xy`` in the ellipse's own frame."""
+    d = xy - centre
+    c, s = np.cos(rotation), np.sin(rotation)
+    return c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+
+
+def _check_model(axes, centre, rotation):
+    axes = as_finite_array(axes, "axes", last=(2,))
+    if axes.ndim != 1 or np.any(axes <= 0):
+        raise CondyleError(f"Expected `axes` to be two positive semi-axes (a, b), got {axes}.")
+    centre = np.zeros(2) if centre is None else as_finite_array(centre, "centre", last=(2,))
+    if centre.ndim != 1:
+        raise CondyleError(f"Expected `centre` to have shape (2,), got {centre.shape}.")
+    rotation = float(as_finite_array(rotation, "rotation"))
+    return axes, centre, rotation
+
+
+def _check_xy(xy, name="xy", n_min=1):
+    xy = as_finite_array(xy, name, last=(2,))
+    if xy.ndim != 2:
+        raise CondyleError(f"Expected `{name}` to have shape (n, 2), got {xy.shape}.")
+    if len(xy) < n_min:
+        raise CondyleError(f"Expected `{name}` to hold at least {n_min} points, got {len(xy)}.")
+    return xy
+
+
+def paper_errors(xy, axes, centre=None, rotation=0.0, *, fold=False, point="parametric"):
+    """Each point's error in the paper's measure (section III-C).
+
+    The point's angle ``t`` about the centre picks the model point
+    ``(a cos t, b sin t)``; the error is the distance between the point and the
+    model point over the model point's distance from the centre.
+
+    Parameters
+    ----------
+    xy : array_like, shape (..., 2)
+        Points, mm.
+    axes : array_like, shape (2,)
+        Semi-axes ``(a, b)``, mm, on the ellipse's x and y (a circle: ``(r, r)``).
+    centre : array_like, shape (2,), optional
+        The centre of rotation, mm (default: the origin).
+    rotation : float
+        The ellipse's rotation, rad (0: ``a`` on x).
+    fold : bool
+        Take the paper's ``t = atan(y / x)`` folded into [0, pi) instead of the
+        polar angle ``atan2(y, x)``; the two agree for points with ``y >= 0``.
+    point : {"parametric", "radial"}
+        The model point at angle ``t``: the paper's ``(a cos t, b sin t)``, or
+        the ellipse's point on the ray at polar angle ``t`` (zero error on the
+        curve; the same on a circle).
+
+    Returns
+    -------
+    errors : ndarray, shape (...)
+        Dimensionless errors.
+
+    Examples
+    --------
+    >>> paper_errors([[3.0, 0.0], [0.0, 1.5]], axes=(2.0, 1.0))
+    array([0.5, 0.5])
+    >>> s = np.pi / 3                          # a point on the ellipse itself
+    >>> on = [2 * np.cos(s), np.sin(s)]
+    >>> round(float(paper_errors(on, (2.0, 1.0))), 4)
+    0.3361
+    >>> float(paper_errors(on, (2.0, 1.0), point="radial"))
+    0.0
+    """
+    if point not in ("parametric", "radial"):
+        raise CondyleError(f"Unknown model point {point!r}; expected 'parametric' or 'radial'.")
+    xy = as_finite_array(xy, "xy", last=(2,))
+    axes, centre, rotation = _check_model(axes, centre, rotation)
+    u, v = _local(xy, centre, rotation)
+    t = np.arctan2(v, u)
+    if fold:
+        t = np.mod(t, np.pi)
+    c, s = np.cos(t), np.sin(t)
+    if point == "parametric":
+        mu, mv = axes[0] * c, axes[1] * s
+    else:
+        # The ellipse's radius at polar angle t.
+        r = axes[0] * axes[1] / np.hypot(axes[1] * c, axes[0] * s)
+        mu, mv = r * c, r * s
+    return np.hypot(u - mu, v - mv) / np.hypot(mu, mv)
+
+
+def paper_mse(xy, axes, centre=None, rotation=0.0, *, fold=False, point="parametric"):
+    """The paper's MSE: the mean of the squared :func:`paper_errors`.
+
+    Examples
+    --------
+    >>> paper_mse([[3.0, 0.0], [0.0, 1.0]], axes=(2.0, 1.0))
+    0.125
+    """
+    return float(np.mean(paper_errors(xy, axes, centre, rotation, fold=fold, point=point) ** 2))
+
+
+def ellipse_points(t, axes, centre=None, rotation=0.0):
+    """Points of the ellipse at parametric angles ``t``.
+
+    Parameters
+    ----------
+    t : array_like, shape (...)
+        Parametric angles, rad: the point is ``(a cos t, b sin t)`` in the
+        ellipse's frame.
+    axes : array_like, shape (2,)
+        Semi-axes ``(a, b)``, mm.
+    centre : array_like, shape (2,), optional
+        Centre, mm (default: the origin).
+    rotation : float
+        Rotation of the ellipse's x axis, rad.
+
+    Returns
+    -------
+    xy : ndarray, shape (..., 2)
+        mm.
+
+    Examples
+    --------
+    >>> ellipse_points([0.0, np.pi / 2], axes=(2.0, 1.0), centre=(1.0, 1.0)).round(12)
+    array([[3., 1.],
+           [1., 2.]])
+    """
+    t = as_finite_array(t, "t")
+    axes, centre, rotation = _check_model(axes, centre, rotation)
+    mu, mv = axes[0] * np.cos(t), axes[1] * np.sin(t)
+    c, s = np.cos(rotation), np.sin(rotation)
+    return np.stack([c * mu - s * mv, s * mu + c * mv], axis=-1) + centre
+
+
+def _foot(u, v, a, b):
+    """Closest point of the ellipse ``(a cos tau, b sin tau)`` to each (u, v).
+
+    Returns cos(tau), sin(tau) of the foot point. A few fixed-point steps that
+    move along the ellipse's evolute (robust everywhere, including inside the
+    ellipse near the centre), then guarded Newton steps on the stationarity
+    condition for full precision. Works in the first quadrant by symmetry.
+    """
+    pu, pv = np.abs(u), np.abs(v)
+    d2 = a * a - b * b
+    tx = np.full(np.shape(pu), np.sqrt(0.5))
+    ty = tx.copy()
+    for _ in range(FOOT_ITERATIONS):
+        ex = d2 * tx**3 / a
+        ey = -d2 * ty**3 / b
+        r = np.hypot(a * tx - ex, b * ty - ey)
+        qx, qy = pu - ex, pv - ey
+        q = np.maximum(np.hypot(qx, qy), 1e-300)
+        tx = np.clip((qx * r / q + ex) / a, 0.0, 1.0)
+        ty = np.clip((qy * r / q + ey) / b, 0.0, 1.0)
+        h = np.hypot(tx, ty)
+        # h = 0 only for the centre of a circle, where every point is the foot.
+        ok = h > 0
+        safe = np.where(ok, h, 1.0)
+        tx, ty = np.where(ok, tx / safe, 1.0), np.where(ok, ty / safe, 0.0)
+    tau = np.arctan2(ty, tx)
+    for _ in range(FOOT_NEWTON_STEPS):
+        s, c = np.sin(tau), np.cos(tau)
+        # g = (P - X(tau)) . X'(tau): zero at the foot, where g' < 0 (a minimum).
+        g = d2 * s * c - a * pu * s + b * pv * c
+        dg = d2 * (c * c - s * s) - a * pu * c - b * pv * s
+        ok = dg < 0
+        step = np.where(ok, g / np.where(ok, dg, -1.0), 0.0)
+        tau = np.clip(tau - step, 0.0, np.pi / 2)
+    return np.copysign(np.cos(tau), u), np.copysign(np.sin(tau), v)
+
+
+def _signed_distance(u, v, a, b):
+    """Signed distance (outside positive) and the foot's cos, sin and unit normal."""
+    ct, st = _foot(u, v, a, b)
+    nx, ny = ct / a, st / b
+    h = np.hypot(nx, ny)
+    nx, ny = nx / h, ny / h
+    return nx * (u - a * ct) + ny * (v - b * st), ct, st, nx, ny
+
+
+def ellipse_distance(xy, axes, centre=None, rotation=0.0):
+    """Signed orthogonal distance of points from an ellipse (outside positive).
+
+    Parameters
+    ----------
+    xy : array_like, shape (..., 2)
+        Points, mm.
+    axes : array_like, shape (2,)
+        Semi-axes ``(a, b)``, mm.
+    centre : array_like, shape (2,), optional
+        Centre, mm (default: the origin).
+    rotation : float
+        Rotation of the ellipse's x axis, rad.
+
+    Returns
+    -------
+    distance : ndarray, shape (...)
+        mm; negative inside the ellipse.
+
+    Examples
+    --------
+    >>> ellipse_distance([[3.0, 0.0], [0.0, 0.0], [0.0, 1.0]], axes=(2.0, 1.0)).round(12)
+    array([ 1., -1.,  0.])
+    """
+    xy = as_finite_array(xy, "xy", last=(2,))
+    axes, centre, rotation = _check_model(axes, centre, rotation)
+    u, v = _local(xy, centre, rotation)
+    return _signed_distance(u, v, axes[0], axes[1])[0]
+
+
+# --------------------------------------------------------------------------- results
+
+
+def _frozen(a):
+    a = np.array(a, dtype=float)
+    a.flags.writeable = False
+    return a
+
+
+class _PlanarModel:
+    """Evaluation shared by the circle and ellipse results."""
+
+    def error(self, xy, *, point="parametric"):
+        """The paper's per-point errors of new points ``xy`` (n, 2) under this fit."""
+        return paper_errors(xy, self.axes, self.centre, self.rotation, point=point)
+
+    def mse_of(self, xy, *, point="parametric"):
+        """The paper's MSE of new points ``xy`` (n, 2) under this fit."""
+        return float(np.mean(self.error(xy, point=point) ** 2))
+
+    def distance(self, xy):
+        """Signed orthogonal distances (mm) of new points ``xy`` (n, 2) from the curve."""
+        return ellipse_distance(xy, self.axes, self.centre, self.rotation)
+
+    def score(self, xy, kind="paper"):
+        """Per-point scores of new points ``xy`` (n, 2): see :data:`SCORES`."""
+        if kind == "paper":
+            return self.error(xy)
+        if kind == "radial":
+            return self.error(xy, point="radial")
+        if kind == "distance":
+            return self.distance(xy)
+        raise CondyleError(f"Unknown score {kind!r}; expected one of {', '.join(SCORES)}.")
+
+    def points(self, t):
+        """Model points ``(..., 2)`` mm at parametric angles ``t`` (rad)."""
+        return ellipse_points(t, self.axes, self.centre, self.rotation)
+
+    @property
+    def n_points(self):
+        return len(self.errors)
+
+    def _common_dict(self):
+        return {
+            "method": self.method,
+            "centre": [float(c) for c in self.centre],
+            "centre_fitted": bool(self.centre_fitted),
+            "mse": float(self.mse),
+            "rms_distance": float(self.rms_distance),
+            "n_points": int(self.n_points),
+            "success": bool(self.success),
+            "converged": bool(self.converged),
+            "nfev": int(self.nfev),
+            "message": self.message,
+        }
+
+
+@dataclass(frozen=True, repr=False)
+class CircleFit(_PlanarModel):
+    """A circle fitted to a planar trajectory.
+
+    Attributes
+    ----------
+    centre : ndarray, shape (2,)
+        Centre of rotation, mm (given or fitted, see ``centre_fitted``).
+    radius : float
+        mm.
+    method : str
+        ``"paper"``, ``"metric"`` or ``"geometric"``.
+    centre_fitted : bool
+        Whether the centre was fitted.
+    errors : ndarray, shape (n,)
+        The paper's per-point errors.
+    mse : float
+        The paper's MSE, the mean of ``errors**2``.
+    distances : ndarray, shape (n,)
+        Signed orthogonal distances from the circle, mm (outside positive).
+    rms_distance : float
+        Their root mean square, mm.
+    success, converged : bool
+        Whether the fit found a valid circle / its solver met its tolerance.
+    nfev : int
+        Residual evaluations (0 for a closed form).
+    message : str
+        One line.
+    """
+
+    centre: np.ndarray
+    radius: float
+    method: str
+    centre_fitted: bool
+    errors: np.ndarray
+    mse: float
+    distances: np.ndarray
+    rms_distance: float
+    success: bool
+    converged: bool
+    nfev: int
+    message: str
+    model: str = field(default="circle", init=False)
+
+    @property
+    def axes(self):
+        """``(radius, radius)``, for code that handles circles and ellipses alike."""
+        return np.array([self.radius, self.radius])
+
+    @property
+    def rotation(self):
+        return 0.0
+
+    @property
+    def n_params(self):
+        return 1 + 2 * self.centre_fitted
+
+    def to_dict(self):
+        """The numbers as plain Python types (for JSON)."""
+        return {"model": "circle", "radius": float(self.radius), **self._common_dict()}
+
+    def __repr__(self):
+        return f"CircleFit({self.message})"
+
+
+@dataclass(frozen=True, repr=False)
+class EllipseFit(_PlanarModel):
+    """An ellipse fitted to a planar trajectory.
+
+    Attributes
+    ----------
+    centre : ndarray, shape (2,)
+        Centre, mm (given or fitted, see ``centre_fitted``).
+    axes : ndarray, shape (2,)
+        Semi-axes ``(a, b)``, mm: ``a`` on the ellipse's x axis, ``b`` on its y.
+    rotation : float
+        Angle of the ellipse's x axis from the data's x axis, rad, in
+        (-pi/2, pi/2]; 0 for an axis-aligned fit.
+    method : str
+        ``"paper"``, ``"metric"`` or ``"geometric"``.
+    solver : str or None
+        For ``method="paper"``, the solver of the underdetermined equation.
+    centre_fitted, rotated : bool
+        Whether the centre / the rotation were fitted.
+    errors : ndarray, shape (n,)
+        The paper's per-point errors.
+    mse : float
+        The paper's MSE.
+    distances : ndarray, shape (n,)
+        Signed orthogonal distances from the ellipse, mm (outside positive).
+    rms_distance : float
+        mm.
+    success, converged : bool
+        Whether the fit found a valid ellipse / its solver met its tolerance.
+    nfev : int
+        Residual (or equation) evaluations.
+    message : str
+        One line.
+    """
+
+    centre: np.ndarray
+    axes: np.ndarray
+    rotation: float
+    method: str
+    solver: str | None
+    centre_fitted: bool
+    rotated: bool
+    errors: np.ndarray
+    mse: float
+    distances: np.ndarray
+    rms_distance: float
+    success: bool
+    converged: bool
+    nfev: int
+    message: str
+    model: str = field(default="ellipse", init=False)
+
+    @property
+    def n_params(self):
+        return 2 + self.rotated + 2 * self.centre_fitted
+
+    @property
+    def axis_ratio(self):
+        """``a / b``."""
+        return float(self.axes[0] / self.axes[1])
+
+    def to_dict(self):
+        """The numbers as plain Python types (for JSON)."""
+        return {
+            "model": "ellipse",
+            "axes": [float(a) for a in self.axes],
+            "rotation_rad": float(self.rotation),
+            "rotated": bool(self.rotated),
+            "solver": self.solver,
+            **self._common_dict(),
+        }
+
+    def __repr__(self):
+        return f"EllipseFit({self.message})"
+
+
+# --------------------------------------------------------------------------- residuals
+
+
+def _unpack(p, centre, rotated):
+    """(a, b, rotation, centre) from the parameter vector [a, b, (rho), (cx, cy)]."""
+    a, b = p[0], p[1]
+    rho = p[2] if rotated else 0.0
+    c = p[-2:] if centre is None else centre
+    return a, b, rho, c
+
+
+def _direction(u, v):
+    r2 = np.maximum(u * u + v * v, _TINY)
+    r = np.sqrt(r2)
+    # A point at the centre has no angle; take t = 0 as atan2(0, 0) does.
+    at_centre = r2 <= _TINY
+    return np.where(at_centre, 1.0, u / r), np.where(at_centre, 0.0, v / r), r2
+
+
+def _chain(dr_dq, u, v, rho, centre, rotated, cols):
+    """Append d(residual)/d(rho) and d/d(centre) through the local coordinates."""
+    if rotated:
+        # dq/drho = (v, -u)
+        cols.append(dr_dq[..., 0] * v[..., None] - dr_dq[..., 1] * u[..., None])
+    if centre is None:
+        c, s = np.cos(rho), np.sin(rho)
+        # dq/dc = -R^T = -[[c, s], [-s, c]]
+        cols.append(-(dr_dq[..., 0] * c - dr_dq[..., 1] * s))
+        cols.append(-(dr_dq[..., 0] * s + dr_dq[..., 1] * c))
+    return cols
+
+
+def _metric_ellipse(p, xy, centre, rotated, want_jac):
+    """Residuals (n, 2) of the paper's measure: (q - M(t)) / |M(t)|, and their Jacobian."""
+    a, b, rho, c = _unpack(p, centre, rotated)
+    u, v = _local(xy, c, rho)
+    ct, st, r2 = _direction(u, v)
+    mu, mv = a * ct, b * st
+    m = np.hypot(mu, mv)
+    res = np.stack([(u - mu) / m, (v - mv) / m], axis=-1)
+    if not want_jac:
+        return res.ravel()
+    cols = [
+        np.stack([-ct / m, 0 * ct], axis=-1) - res * (a * ct * ct / (m * m))[:, None],
+        np.stack([0 * st, -st / m], axis=-1) - res * (b * st * st / (m * m))[:, None],
+    ]
+    if rotated or centre is None:
+        dm_dt = (b * b - a * a) * st * ct / m
+        dr_dt = np.stack([a * st / m, -b * ct / m], axis=-1) - res * (dm_dt / m)[:, None]
+        # dt/dq = (-v, u) / r^2; dr/dq = I / m + dr/dt (x) dt/dq
+        dt_du, dt_dv = -v / r2, u / r2
+        dr_dq = np.empty((len(u), 2, 2))
+        dr_dq[:, :, 0] = dr_dt * dt_du[:, None]
+        dr_dq[:, :, 1] = dr_dt * dt_dv[:, None]
+        dr_dq[:, 0, 0] += 1 / m
+        dr_dq[:, 1, 1] += 1 / m
+        _chain(dr_dq, u, v, rho, centre, rotated, cols)
+    return np.stack(cols, axis=-1).reshape(2 * len(u), len(cols))
+
+
+def _geometric_ellipse(p, xy, centre, rotated, want_jac):
+    """Signed orthogonal distances (n,) and their Jacobian (envelope theorem)."""
+    a, b, rho, c = _unpack(p, centre, rotated)
+    u, v = _local(xy, c, rho)
+    d, ct, st, nx, ny = _signed_distance(u, v, a, b)
+    if not want_jac:
+        return d
+    # d = n . (q - X(tau*)) in the ellipse's frame. The foot moves along the
+    # tangent and n stays unit, both orthogonal to q - X, so only the explicit
+    # dependence counts: dd/d(a, b) = -n . dX/d(a, b), dd/d(rho, c) = n . dq/d(rho, c).
+    cols = [-nx * ct, -ny * st]
+    dr_dq = np.stack([nx, ny], axis=-1)[:, None, :]  # (n, 1, 2)
+    cols += [m[:, 0] for m in _chain(dr_dq, u, v, rho, centre, rotated, [])]
+    return np.stack(cols, axis=-1)
+
+
+def _metric_circle(p, xy, centre, want_jac):
+    """Residuals rho_i / r - 1 (the paper's measure on a circle) and their Jacobian."""
+    r = p[0]
+    c = p[1:3] if centre is None else centre
+    d = xy - c
+    rho = np.hypot(d[:, 0], d[:, 1])
+    res = rho / r - 1
+    if not want_jac:
+        return res
+    cols = [-rho / (r * r)]
+    if centre is None:
+        safe = np.maximum(rho, 1e-300)
+        cols += [-d[:, 0] / (safe * r), -d[:, 1] / (safe * r)]
+    return np.stack(cols, axis=-1)
+
+
+def _geometric_circle(p, xy, centre, want_jac):
+    r = p[0]
+    c = p[1:3] if centre is None else centre
+    d = xy - c
+    rho = np.hypot(d[:, 0], d[:, 1])
+    if not want_jac:
+        return rho - r
+    cols = [-np.ones_like(rho)]
+    if centre is None:
+        safe = np.maximum(rho, 1e-300)
+        cols += [-d[:, 0] / safe, -d[:, 1] / safe]
+    return np.stack(cols, axis=-1)
+
+
+# --------------------------------------------------------------------------- starts
+
+
+def _kasa(xy):
+    """Algebraic circle (least squares on x^2 + y^2 = 2 cx x + 2 cy y + k)."""
+    A = np.column_stack([2 * xy, np.ones(len(xy))])
+    sol = np.linalg.lstsq(A, (xy**2).sum(axis=1), rcond=None)[0]
+    centre = sol[:2]
+    return centre, float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
+
+
+def _conic_params(A, B, C, D, E, F):
+    """Centre, axes, rotation of the conic A x^2 + B xy + C y^2 + D x + E y + F = 0, or None."""
+    M = np.array([[2 * A, B], [B, 2 * C]])
+    if np.linalg.det(M) == 0 or 4 * A * C - B * B <= 0:
+        return None
+    centre = np.linalg.solve(M, [-D, -E])
+    F0 = F + 0.5 * (D * centre[0] + E * centre[1])
+    lam, vec = np.linalg.eigh(np.array([[A, B / 2], [B / 2, C]]))
+    axes2 = -F0 / lam
+    if np.any(axes2 <= 0):
+        return None
+    # Take as `a` the axis nearer the data's x, so a rotated fit keeps the paper's labels.
+    k = int(np.argmax(np.abs(vec[0])))
+    order = [k, 1 - k]
+    rotation = float(np.arctan2(vec[1, k], vec[0, k]))
+    return centre, np.sqrt(axes2[order]), _wrap_rotation(rotation)
+
+
+def _wrap_rotation(rho):
+    """An ellipse is unchanged by a half turn: map rho into (-pi/2, pi/2]."""
+    return float(np.pi / 2 - np.mod(np.pi / 2 - rho, np.pi))
+
+
+def _direct_ellipse(xy):
+    """Halir and Flusser's numerically stable direct least-squares ellipse, or None."""
+    mean = xy.mean(axis=0)
+    scale = max(float(np.abs(xy - mean).max()), 1e-300)
+    x, y = ((xy - mean) / scale).T
+    D1 = np.column_stack([x * x, x * y, y * y])
+    D2 = np.column_stack([x, y, np.ones_like(x)])
+    S1, S2, S3 = D1.T @ D1, D1.T @ D2, D2.T @ D2
+    try:
+        T = -np.linalg.solve(S3, S2.T)
+    except np.linalg.LinAlgError:
+        return None
+    M = S1 + S2 @ T
+    M = np.array([M[2] / 2, -M[1], M[0] / 2])
+    try:
+        vec = np.linalg.eig(M)[1]
+    except np.linalg.LinAlgError:
+        return None
+    vec = np.real(vec)
+    cond = 4 * vec[0] * vec[2] - vec[1] ** 2
+    ok = np.flatnonzero(cond > 0)
+    if len(ok) == 0:
+        return None
+    a1 = vec[:, ok[0]]
+    A, B, C, D, E, F = np.concatenate([a1, T @ a1])
+    got = _conic_params(A, B, C, D, E, F)
+    if got is None:
+        return None
+    centre, axes, rotation = got
+    return centre * scale + mean, axes * scale, rotation
+
+
+def _ellipse_start(xy, centre, rotated):
+    """A start (centre, axes, rotation) for the well-posed ellipse fits."""
+    if centre is not None:
+        u, v = (xy - centre).T
+        if rotated:
+            sol = np.linalg.lstsq(np.column_stack([u * u, u * v, v * v]), np.ones(len(u)),
+                                  rcond=None)[0]
+            got = _conic_params(sol[0], sol[1], sol[2], 0.0, 0.0, -1.0)
+            if got is not None:
+                return centre, got[1], got[2]
+        else:
+            sol = np.linalg.lstsq(np.column_stack([u * u, v * v]), np.ones(len(u)), rcond=None)[0]
+            if np.all(sol > 0):
+                return centre, 1 / np.sqrt(sol), 0.0
+        r = float(np.sqrt(np.mean(u * u + v * v)))
+        return centre, np.array([r, r]), 0.0
+    got = _direct_ellipse(xy) if len(xy) >= 5 else None
+    if got is not None:
+        c, axes, rho = got
+        return c, axes, (rho if rotated else 0.0)
+    c, r = _kasa(xy)
+    return c, np.array([r, r]), 0.0
+
+
+# --------------------------------------------------------------------------- the paper's solve
+
+
+def _paper_ellipse(u, v, solver, start):
+    """Solve sum(u^2)/a^2 + sum(v^2)/b^2 = n for (a, b) from `start`, the paper's way."""
+    n = len(u)
+    Sx, Sy = float(np.sum(u * u)), float(np.sum(v * v))
+
+    def equation(p):
+        return Sx / p[0] ** 2 + Sy / p[1] ** 2 - n
+
+    def gradient(p):
+        return np.array([-2 * Sx / p[0] ** 3, -2 * Sy / p[1] ** 3])
+
+    tol = PAPER_RTOL * n
+    p = np.array(start, dtype=float)
+    if solver in ("trf", "dogbox"):
+        res = least_squares(lambda q: [equation(q)], p, jac=lambda q: gradient(q)[None, :],
+                            method=solver, ftol=LSQ_TOL, xtol=LSQ_TOL, gtol=LSQ_TOL,
+                            max_nfev=PAPER_MAX_ITER)
+        return res.x, abs(equation(res.x)) <= max(tol, LSQ_TOL * n), res.nfev
+    f = equation(p)
+    lam = PAPER_LM_DAMPING
+    nfev = 1
+    for _ in range(PAPER_MAX_ITER):
+        if abs(f) <= tol:
+            break
+        g = gradient(p)
+        # Both steps are along the gradient: for one equation in two unknowns
+        # (J'J + lambda I)^-1 J' F = J' F / (J J' + lambda).
+        # Gauss-Newton's is the minimum-norm step; MATLAB's Levenberg-Marquardt damps it.
+        step = -f * g / (g @ g + (0.0 if solver == "gauss-newton" else lam))
+        trial = p + step
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            ft = equation(trial)
+        nfev += 1
+        if not np.isfinite(ft):
+            if solver == "gauss-newton":
+                break  # a full step onto an axis: Gauss-Newton has no fallback
+            lam *= 10
+            continue
+        if solver == "gauss-newton" or ft * ft < f * f:
+            # Levenberg-Marquardt relaxes the damping after a success, tightens it after a failure.
+            p, f, lam = trial, ft, lam / 10
+        else:
+            lam *= 10
+        if np.linalg.norm(step) <= 1e-15 * (1 + np.linalg.norm(p)):
+            break
+    return p, abs(f) <= tol, nfev
+
+
+# --------------------------------------------------------------------------- fits
+
+
+def _parse_centre(centre):
+    if centre is None or (isinstance(centre, str) and centre == "fit"):
+        return None
+    c = as_finite_array(centre, "centre", last=(2,))
+    if c.ndim != 1:
+        raise CondyleError(f"Expected `centre` to have shape (2,), got {c.shape}.")
+    return c
+
+
+def _check_method(method):
+    if method not in METHODS:
+        raise CondyleError(f"Unknown method {method!r}; expected one of {', '.join(METHODS)}.")
+
+
+class _DivergedError(Exception):
+    def __init__(self, p, nfev):
+        self.p, self.nfev = p, nfev
+
+
+def _run_lsq(fun, jac, p0, lower, max_nfev, xy, n_axes):
+    """scipy's least_squares, stopped early when the semi-axes run away."""
+    extent = float(np.max(np.hypot(*(xy - xy.mean(axis=0)).T)))
+    limit = DIVERGENCE_FACTOR * max(extent, 1e-300)
+    count = [0]
+
+    def guarded(p):
+        count[0] += 1
+        if np.any(p[:n_axes] > limit):
+            raise _DivergedError(p.copy(), count[0])
+        return fun(p)
+
+    try:
+        res = least_squares(guarded, p0, jac=jac, bounds=(lower, np.inf), method="trf",
+                            x_scale="jac", ftol=LSQ_TOL, xtol=LSQ_TOL, gtol=LSQ_TOL,
+                            max_nfev=max_nfev)
+    except _DivergedError as stop:
+        return stop.p, False, stop.nfev, (
+            f"diverged: a semi-axis outgrew {DIVERGENCE_FACTOR:g} times the points' extent "
+            f"(the arc is too short or too flat to fix this model; give the centre or fit "
+            f"fewer parameters)")
+    note = f"{res.nfev} evaluations" if res.status > 0 else f"not converged: {res.message}"
+    return res.x, res.status > 0, res.nfev, note
+
+
+def _centre_words(centre_fitted):
+    return "centre fitted" if centre_fitted else "centre given"
+
+
+def fit_circle(xy, centre=None, method="geometric", *, max_nfev=MAX_NFEV):
+    """Fit a circle to a joint's planar trajectory.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Points of the trajectory, mm.
+    centre : array_like, shape (2,), optional
+        The centre of rotation, mm; None (or ``"fit"``) fits it.
+    method : {"geometric", "metric", "paper"}
+        ``"metric"`` minimises the paper's measure (closed form with the centre
+        given: ``r = sum(rho^2) / sum(rho)``); ``"geometric"`` the radial
+        distance (``r = mean(rho)`` with the centre given); ``"paper"`` solves
+        ``sum(rho^2) / r^2 = n``, the analogue of the paper's ellipse equation,
+        giving the root mean square radius (the published circle MSE 0.0244);
+        it needs the centre.
+    max_nfev : int
+        Bound on residual evaluations when the centre is fitted.
+
+    Returns
+    -------
+    CircleFit
+
+    Raises
+    ------
+    CondyleError
+        On bad points, an unknown method, too few points, or ``"paper"``
+        without a centre.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, np.pi, 50)
+    >>> xy = np.column_stack([3 + 2 * np.cos(t), -1 + 2 * np.sin(t)])
+    >>> fit = fit_circle(xy)
+    >>> round(fit.radius, 9), fit.centre.round(9), fit.mse < 1e-20
+    (2.0, array([ 3., -1.]), True)
+    """
+    _check_method(method)
+    centre = _parse_centre(centre)
+    xy = _check_xy(xy, n_min=1 if centre is not None else 3)
+    if method == "paper" and centre is None:
+        raise CondyleError("method='paper' needs the centre (the paper took it from the skin "
+                           "creases); pass centre=(x, y) or use 'metric' or 'geometric'.")
+    nfev, converged, note = 0, True, "closed form"
+    if centre is not None:
+        rho = np.hypot(*(xy - centre).T)
+        if not np.any(rho > 0):
+            raise CondyleError("Every point of `xy` is at the centre; no radius to fit.")
+        if method == "paper":
+            r = float(np.sqrt(np.mean(rho * rho)))
+        elif method == "metric":
+            r = float(np.sum(rho * rho) / np.sum(rho))
+        else:
+            r = float(np.mean(rho))
+        c = centre
+    else:
+        c0, r0 = _kasa(xy)
+        if not (np.isfinite(r0) and r0 > 0):
+            raise CondyleError("The points of `xy` are collinear or coincide; no circle fits.")
+        kind = _metric_circle if method == "metric" else _geometric_circle
+        p, converged, nfev, note = _run_lsq(
+            lambda q: kind(q, xy, None, False), lambda q: kind(q, xy, None, True),
+            np.concatenate([[r0], c0]), [0.0, -np.inf, -np.inf], max_nfev, xy, 1)
+        r, c = float(p[0]), p[1:3]
+    errors = paper_errors(xy, (r, r), c) if r > 0 else np.full(len(xy), np.inf)
+    dist = np.hypot(*(xy - c).T) - r
+    mse = float(np.mean(errors**2))
+    success = bool(converged and r > 0 and np.isfinite(mse))
+    message = (f"circle ({method}, {_centre_words(centre is None)}): r = {r:.4g} mm, "
+               f"centre ({c[0]:.4g}, {c[1]:.4g}) mm, MSE {mse:.4g}; {note}")
+    return CircleFit(centre=_frozen(c), radius=r, method=method, centre_fitted=centre is None,
+                     errors=_frozen(errors), mse=mse, distances=_frozen(dist),
+                     rms_distance=float(np.sqrt(np.mean(dist**2))), success=success,
+                     converged=bool(converged), nfev=int(nfev), message=message)
+
+
+def fit_ellipse(xy, centre=None, method="geometric", *, rotated=False,
+                solver="levenberg-marquardt",
+                start=PAPER_START, max_nfev=MAX_NFEV):
+    """Fit an ellipse to a joint's planar trajectory.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Points of the trajectory, mm.
+    centre : array_like, shape (2,), optional
+        The centre of rotation, mm; None (or ``"fit"``) fits it.
+    method : {"geometric", "metric", "paper"}
+        ``"geometric"`` minimises the orthogonal distances (recovers a known
+        ellipse), ``"metric"`` the paper's measure (biased: see the module's
+        notes), ``"paper"`` solves the paper's one equation
+        ``sum(x^2) / a^2 + sum(y^2) / b^2 = n`` (underdetermined; needs the
+        centre, axis-aligned).
+    rotated : bool
+        Fit the ellipse's rotation too (default: axis-aligned, ``a`` on x and
+        ``b`` on y as in the paper).
+    solver : {"levenberg-marquardt", "gauss-newton", "trf", "dogbox"}
+        For ``method="paper"`` only: ``"levenberg-marquardt"`` emulates
+        MATLAB's fsolve on a non-square system; ``"gauss-newton"`` takes
+        minimum-norm Gauss-Newton steps; ``"trf"`` and ``"dogbox"`` are
+        scipy's ``least_squares``.
+    start : (float, float)
+        For ``method="paper"``: the start (a, b), mm (the paper's (10, 5)).
+    max_nfev : int
+        Bound on residual evaluations of the well-posed fits.
+
+    Returns
+    -------
+    EllipseFit
+
+    Raises
+    ------
+    CondyleError
+        On bad points, an unknown method or solver, too few points, or
+        ``"paper"`` without a centre or with ``rotated=True``.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, np.pi, 60)
+    >>> xy = np.column_stack([40 * np.cos(t), 30 * np.sin(t)])
+    >>> fit = fit_ellipse(xy, centre=(0, 0))
+    >>> fit.axes.round(9), fit.rms_distance < 1e-9
+    (array([40., 30.]), True)
+    >>> fit_ellipse(xy, centre=(0, 0), method="metric").axes.round(2)  # the measure's bias
+    array([37.41, 32.32])
+    >>> fit_ellipse(xy, centre=(0, 0), method="paper").message  # doctest: +ELLIPSIS
+    'ellipse (paper, levenberg-marquardt from (10, 5), centre given): a = ...'
+    """
+    _check_method(method)
+    centre = _parse_centre(centre)
+    rotated = bool(rotated)
+    n_params = 2 + rotated + 2 * (centre is None)
+    xy = _check_xy(xy, n_min=n_params)
+    if method == "paper":
+        if centre is None:
+            raise CondyleError("method='paper' needs the centre (the paper took it from the skin "
+                               "creases); pass centre=(x, y) or use 'metric' or 'geometric'.")
+        if rotated:
+            raise CondyleError("method='paper' fits an axis-aligned ellipse; drop rotated=True.")
+        if solver not in PAPER_SOLVERS:
+            raise CondyleError(f"Unknown solver {solver!r}; expected one of "
+                               f"{', '.join(PAPER_SOLVERS)}.")
+        start = as_finite_array(start, "start", last=(2,))
+        if start.ndim != 1 or np.any(start <= 0):
+            raise CondyleError(f"Expected `start` to be two positive semi-axes, got {start}.")
+        u, v = (xy - centre).T
+        if not (np.any(u != 0) and np.any(v != 0)):
+            raise CondyleError("The paper's equation needs points off both axes through the "
+                               "centre.")
+        p, converged, nfev = _paper_ellipse(u, v, solver, start)
+        axes, c, rho = np.abs(p), centre, 0.0
+        note = (f"solved in {nfev} evaluations" if converged
+                else f"equation not solved after {nfev} evaluations")
+        label = f"paper, {solver} from ({start[0]:.4g}, {start[1]:.4g})"
+    else:
+        c0, axes0, rho0 = _ellipse_start(xy, centre, rotated)
+        p0 = np.concatenate([axes0, [rho0] if rotated else [], c0 if centre is None else []])
+        lower = np.r_[0.0, 0.0, [-np.inf] * (n_params - 2)]
+        kind = _metric_ellipse if method == "metric" else _geometric_ellipse
+        p, converged, nfev, note = _run_lsq(
+            lambda q: kind(q, xy, centre, rotated, False),
+            lambda q: kind(q, xy, centre, rotated, True), p0, lower, max_nfev, xy, 2)
+        a, b, rho, c = _unpack(p, centre, rotated)
+        axes, rho = np.array([a, b]), _wrap_rotation(rho)
+        label = method
+        solver = None
+    valid = bool(np.all(np.isfinite(axes)) and np.all(axes > 0))
+    if valid:
+        errors = paper_errors(xy, axes, c, rho)
+        dist = ellipse_distance(xy, axes, c, rho)
+    else:
+        errors = dist = np.full(len(xy), np.inf)
+    mse = float(np.mean(errors**2))
+    rot = f", rotation {np.degrees(rho):.3g} deg" if rotated else ""
+    message = (f"ellipse ({label}, {_centre_words(centre is None)}): a = {axes[0]:.4g} mm, "
+               f"b = {axes[1]:.4g} mm{rot}, centre ({c[0]:.4g}, {c[1]:.4g}) mm, MSE {mse:.4g}; "
+               f"{note}")
+    return EllipseFit(centre=_frozen(c), axes=_frozen(axes), rotation=float(rho), method=method,
+                      solver=solver, centre_fitted=centre is None, rotated=rotated,
+                      errors=_frozen(errors), mse=mse, distances=_frozen(dist),
+                      rms_distance=float(np.sqrt(np.mean(dist**2))),
+                      success=bool(converged and valid and np.isfinite(mse)),
+                      converged=bool(converged), nfev=int(nfev), message=message)
