@@ -3,3 +3,7 @@
 The report (``condyle reproduce``) and the tests call these; each module
 runs one experiment end to end from its inputs.
 """
+
+from .dip import DIPExperiment, run_dip_experiment
+
+__all__ = ["DIPExperiment", "run_dip_experiment"]
