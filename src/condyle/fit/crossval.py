@@ -357,7 +357,8 @@ def compare_models(xy, k=DEFAULT_K, *, centre=None, method="geometric", scheme="
     message = (f"{ellipse.k}-fold {scheme_used} CV ({method}, {score} score): ellipse "
                f"{ellipse.cv_mse:.4g} vs circle {circle.cv_mse:.4g} held-out MSE (ratio "
                f"{ratio:.3f}; training ratio {train_ratio:.3f}): the ellipse {verdict}; lower "
-               f"in {won} of {ellipse.k} folds")
+               f"in {won} of {ellipse.k} folds"
+               + ("" if circle.success and ellipse.success else "; some fold fits failed"))
     return ModelComparison(circle=circle, ellipse=ellipse, ratio=float(ratio),
                            train_ratio=float(train_ratio), fold_difference=_frozen(diff),
                            folds_won=won, ellipse_better=better, message=message)
