@@ -1,0 +1,85 @@
+"""Inverse kinematics: fingertip targets to joint angles, by the paper's three methods.
+
+:func:`solve` is the entry point; each method lives in its own module:
+
+* ``"newton"`` (:mod:`condyle.ik.newton`): theta1 from the target alone (eq.
+  (10)), then the coupled flexion angles by damped Newton with the analytic
+  Jacobian (eqs. (12)-(14)); exact where the target is reachable, honest
+  where it is not.
+* ``"pcl"`` (:mod:`condyle.ik.pcl`): the nearest sample of a workspace point
+  cloud (Algorithm 3), found with a KD-tree; ``refine=True`` polishes it with
+  the Newton step.
+* ``"optimize"`` (:mod:`condyle.ik.optimize`): eq. (15) over a whole
+  trajectory at once, with a soft coupling and smooth joint paths.
+
+All return an :class:`IKResult`.
+"""
+
+from __future__ import annotations
+
+from ._result import IKResult
+from .newton import DEFAULT_TOL, EXTENDED_LIMITS, solve_newton, theta1_from_target
+
+__all__ = [
+    "DEFAULT_TOL",
+    "EXTENDED_LIMITS",
+    "METHODS",
+    "IKResult",
+    "solve",
+    "solve_newton",
+    "theta1_from_target",
+]
+
+#: The methods of :func:`solve`.
+METHODS = ("newton", "pcl", "optimize")
+
+
+def solve(finger, targets, method="newton", **options):
+    """Joint angles that put the fingertip on the targets.
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger; its coupling ``alpha`` and ``limits`` are used unless the
+        options ``alpha=`` / ``limits=`` override them.
+    targets : array_like, shape (..., 3)
+        Fingertip targets in frame 0, mm (finite).
+    method : {"newton", "pcl", "optimize"}
+        The solver (see the module's notes).
+    **options
+        Passed to the method: :func:`~condyle.ik.newton.solve_newton`
+        (``alpha``, ``limits``, ``tol``, ``respect_limits``, ``backend``),
+        :func:`~condyle.ik.pcl.solve_pcl` (``n_samples``, ``cloud``,
+        ``refine``, ``seed``, ...) or
+        :func:`~condyle.ik.optimize.solve_optimize` (``r``, ``smooth``, ...).
+
+    Returns
+    -------
+    IKResult
+        ``theta (..., 4)`` rad, ``tip (..., 3)`` mm, ``residual (...)`` mm,
+        ``converged``, ``within_limits``, ``reachable``, ``iterations`` and a
+        one-line ``message``.
+
+    Examples
+    --------
+    >>> import numpy as np, condyle
+    >>> finger = condyle.Finger.paper()
+    >>> res = condyle.ik.solve(finger, finger.fk(np.radians([10, 20, 35, 5])))
+    >>> np.round(np.degrees(res.theta), 9)
+    array([10., 20., 35.,  5.])
+    >>> res.message  # doctest: +ELLIPSIS
+    'newton: 1 of 1 targets converged (residual max ... mm, mean ... mm; 0 reachable only ...'
+    """
+    from .._validation import CondyleError
+
+    if method == "newton":
+        return solve_newton(finger, targets, **options)
+    if method == "pcl":
+        from .pcl import solve_pcl
+
+        return solve_pcl(finger, targets, **options)
+    if method == "optimize":
+        from .optimize import solve_optimize
+
+        return solve_optimize(finger, targets, **options)
+    raise CondyleError(f"Expected `method` to be one of {METHODS}, got {method!r}.")

@@ -1,0 +1,351 @@
+"""The Newton IK's per-target maths, written once, run by numpy or numba.
+
+As in :mod:`condyle._kernels`, every function here is built by :func:`_build`
+from a few injected primitives, so the same source runs vectorised over numpy
+arrays (``where`` is :func:`numpy.where`, ``any_`` is :func:`numpy.any`) and,
+compiled by numba, per target on scalars (``where`` is a conditional
+expression, ``any_`` the identity). Bounded loops stop early once ``any_``
+reports no target active; a target that is done is never changed again, so
+both back ends take the same steps.
+
+The unknowns are the coupled angles ``(theta1, theta2, theta3)`` with
+``theta4 = theta3 / alpha``; ``lo*``/``hi*`` are their bounds (rad).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernels
+from ..joint import ellipse_contact_derivative, ellipse_contact_frame
+
+#: theta1's root is searched on (-pi/2, pi/2), where g(-pi/2) = fz and g(pi/2) = -fz.
+HALF_PI = 0.5 * np.pi
+#: Iteration bound of theta1's safeguarded Newton (bisection alone would reach 1e-17 rad).
+ROOT_MAX_ITER = 60
+#: |g| below this (mm: the target's distance from the Ad/Ab normal line) ends the root search.
+ROOT_TOL = 1e-12
+#: The root's bracket narrower than this (rad) ends the search too.
+ROOT_XTOL = 1e-15
+#: Fixed-point sweeps that refine the start for an elliptic MCP F/E joint.
+SEED_SWEEPS = 1
+#: Smallest |theta3| of a start (rad), away from the straight finger's singularity.
+SEED_MIN_FLEXION = 0.05
+#: Iteration bound of the box-constrained Levenberg-Marquardt solve.
+LM_MAX_ITER = 50
+#: Fingertip error (mm) at which a target is solved; far below any reported tolerance.
+STOP_TOL = 1e-11
+#: Levenberg-Marquardt damping, relative to the mean diagonal of J^T J.
+LAM_INIT = 1e-9
+LAM_MIN = 1e-15
+LAM_MAX = 1e10
+#: Absolute damping floor (mm^2/rad^2), so that a zero Jacobian still gives a solvable system.
+DAMP_FLOOR = 1e-12
+#: Largest change of any angle in one step (rad): a trust region against wild Newton steps.
+MAX_STEP = 0.5
+#: A step shorter than this (rad, max norm) means the solve has stalled.
+STEP_TOL = 1e-14
+#: An accepted step lowering the squared error by less than this fraction means a stall.
+REL_DECREASE = 1e-10
+
+
+def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, jit=lambda f: f):
+    """Return ``(root_in, theta1_root, seed, lm, first_solve)`` built on the primitives."""
+
+    @jit
+    def root_in(a, c, fx, fz, t, lo, hi, sgn):
+        # Safeguarded Newton for g(theta1) = 0 on the bracket [lo, hi], where
+        # g(lo) has the sign sgn: a Newton step that leaves the bracket is
+        # replaced by bisection, so every iteration shrinks it.
+        active = t == t
+        Z = 0.0 * t
+        for _ in range(ROOT_MAX_ITER):
+            u, z, cp, sp = contact(a, c, t)
+            dx = fx - u
+            dz = fz - z
+            g = dx * cp - dz * sp
+            Z = dx * sp + dz * cp
+            active = active & (np.abs(g) > ROOT_TOL)
+            if not any_(active):
+                break
+            low_side = g * sgn > 0.0
+            lo = where(low_side, t, lo)
+            hi = where(low_side, hi, t)
+            du, dzc, dph = contact_d(a, c, t)
+            dg = -du * cp + dzc * sp - dph * Z
+            tn = t - g / where(dg == 0.0, 1.0, dg)
+            inside = (tn > lo) & (tn < hi) & (dg != 0.0)
+            tn = where(inside, tn, 0.5 * (lo + hi))
+            active = active & (hi - lo > ROOT_XTOL)
+            t = where(active, tn, t)
+        return t, Z
+
+    @jit
+    def theta1_root(a, c, fx, fz):
+        # Paper eq. (10), in the form of MODEL.md: with the Ad/Ab contact
+        # (u, z) and normal (sin phi, cos phi), the target lies on the normal
+        # line, g = (fx - u) cos phi - (fz - z) sin phi = 0, at the signed
+        # distance Z = (fx - u) sin phi + (fz - z) cos phi along it. On
+        # (-pi/2, pi/2) g runs from fz to -fz, so that bracket always holds a
+        # root, and just one unless the target's (x, z) lies inside the
+        # ellipse's evolute (then the solver tries the others). The start is
+        # exact on a circle, where theta1 = phi is the target's azimuth.
+        sgn = where(fz >= 0.0, 1.0, -1.0)
+        phi0 = np.arctan2(sgn * fx, sgn * fz)
+        t = np.arctan2(a * a * np.sin(phi0), c * c * np.cos(phi0))
+        return root_in(a, c, fx, fz, t, 0.0 * t - HALF_PI, 0.0 * t + HALF_PI, sgn)
+
+    @jit
+    def seed(p, fy, Z, branch, tab, tabp):
+        # A start for the flexion angles. The target's distance d and
+        # direction from the MCP F/E centre, (0, -c2) in frame 1's y-z plane,
+        # give theta3 from the tabulated distance d(theta3) at theta2 = 0, and
+        # theta2 turns the tabulated direction onto the target's: exact up to
+        # the table's interpolation when the MCP F/E joint is a circle, where
+        # theta2 is a rigid rotation about the centre. d is even in theta3,
+        # so ``branch`` (+1 or -1) picks the sign of theta3. For an elliptic
+        # MCP, fixed-point sweeps about the MCP contact point C(theta2) follow,
+        # from which the tip is the rigid vector v(theta3) turned by phi2.
+        # The tables are indexed by s = sqrt(d_max - d), smooth in theta3.
+        c2 = p[2]
+        w = Z + c2
+        d = np.sqrt(fy * fy + w * w)
+        sd = np.sqrt(np.maximum(tabp[0] - d, 0.0))
+        t3 = branch * lookup(sd, tabp[1], tab[0])
+        t2 = np.arctan2(fy, w) - branch * lookup(sd, tabp[1], tab[1])
+        sweeps = SEED_SWEEPS if p[3] != c2 else 0
+        for _ in range(sweeps):
+            u, z, _, _ = contact(p[3], c2, t2)
+            dy = fy - u
+            dz = w - z
+            sv = np.sqrt(np.maximum(tabp[2] - np.sqrt(dy * dy + dz * dz), 0.0))
+            t3 = branch * lookup(sv, tabp[3], tab[2])
+            phi = np.arctan2(dy, dz) - branch * lookup(sv, tabp[3], tab[3])
+            t2 = np.arctan2(p[3] * p[3] * np.sin(phi), c2 * c2 * np.cos(phi))
+        # Keep clear of theta3 = 0, the straight finger's singularity, where
+        # theta2 and theta3 move the tip the same way and a bounded solve
+        # started there can stall on the bound.
+        t3 = branch * np.maximum(branch * t3, SEED_MIN_FLEXION)
+        return t2, t3
+
+    @jit
+    def residual(p, alpha, fx, fy, fz, t1, t2, t3):
+        tip, jac = tipjac(p, t1, t2, t3, t3 / alpha)
+        ex = fx - tip[0]
+        ey = fy - tip[1]
+        ez = fz - tip[2]
+        # Columns of the coupled Jacobian: d/dtheta3 carries d/dtheta4 / alpha.
+        j = jac
+        return (
+            ex, ey, ez,
+            j[0][0], j[1][0], j[2][0],
+            j[0][1], j[1][1], j[2][1],
+            j[0][2] + j[0][3] / alpha, j[1][2] + j[1][3] / alpha, j[2][2] + j[2][3] / alpha,
+        )
+
+    @jit
+    def lm(p, alpha, fx, fy, fz, t1, t2, t3, lo1, hi1, lo2, hi2, lo3, hi3):
+        # Box-constrained Levenberg-Marquardt on the fingertip error with the
+        # analytic Jacobian (the paper's eqs. (13)-(14) take the plain
+        # pseudo-inverse step; damping and the box make it safe at
+        # singularities and at the limits). An angle at a bound whose
+        # gradient points out of the box is held there (an active set), the
+        # others take the damped Gauss-Newton step, which is then clipped.
+        t1 = clip(t1, lo1, hi1)
+        t2 = clip(t2, lo2, hi2)
+        t3 = clip(t3, lo3, hi3)
+        ex, ey, ez, a0, b0, c0, a1, b1, c1, a2, b2, c2 = residual(p, alpha, fx, fy, fz, t1, t2, t3)
+        cost = ex * ex + ey * ey + ez * ez
+        lam = 0.0 * t1 + LAM_INIT
+        active = cost > STOP_TOL * STOP_TOL
+        iters = where(active, 0, 0)
+        for _ in range(LM_MAX_ITER):
+            if not any_(active):
+                break
+            iters = iters + where(active, 1, 0)
+            # Normal equations: A = J^T J, g = J^T e (the descent direction).
+            g1 = a0 * ex + b0 * ey + c0 * ez
+            g2 = a1 * ex + b1 * ey + c1 * ez
+            g3 = a2 * ex + b2 * ey + c2 * ez
+            A11 = a0 * a0 + b0 * b0 + c0 * c0
+            A12 = a0 * a1 + b0 * b1 + c0 * c1
+            A13 = a0 * a2 + b0 * b2 + c0 * c2
+            A22 = a1 * a1 + b1 * b1 + c1 * c1
+            A23 = a1 * a2 + b1 * b2 + c1 * c2
+            A33 = a2 * a2 + b2 * b2 + c2 * c2
+            mu = lam * (A11 + A22 + A33) / 3.0 + DAMP_FLOOR
+            w1 = where(((t1 <= lo1) & (g1 < 0.0)) | ((t1 >= hi1) & (g1 > 0.0)), 0.0, 1.0)
+            w2 = where(((t2 <= lo2) & (g2 < 0.0)) | ((t2 >= hi2) & (g2 > 0.0)), 0.0, 1.0)
+            w3 = where(((t3 <= lo3) & (g3 < 0.0)) | ((t3 >= hi3) & (g3 > 0.0)), 0.0, 1.0)
+            # Held angles: their rows and columns become the identity.
+            A11 = (A11 + mu) * w1 + (1.0 - w1)
+            A22 = (A22 + mu) * w2 + (1.0 - w2)
+            A33 = (A33 + mu) * w3 + (1.0 - w3)
+            A12 = A12 * w1 * w2
+            A13 = A13 * w1 * w3
+            A23 = A23 * w2 * w3
+            g1 = g1 * w1
+            g2 = g2 * w2
+            g3 = g3 * w3
+            C11 = A22 * A33 - A23 * A23
+            C12 = A13 * A23 - A12 * A33
+            C13 = A12 * A23 - A13 * A22
+            C22 = A11 * A33 - A13 * A13
+            C23 = A12 * A13 - A11 * A23
+            C33 = A11 * A22 - A12 * A12
+            det = A11 * C11 + A12 * C12 + A13 * C13
+            inv = 1.0 / where(det == 0.0, 1.0, det)
+            d1 = (C11 * g1 + C12 * g2 + C13 * g3) * inv
+            d2 = (C12 * g1 + C22 * g2 + C23 * g3) * inv
+            d3 = (C13 * g1 + C23 * g2 + C33 * g3) * inv
+            big = np.maximum(np.maximum(np.abs(d1), np.abs(d2)), np.abs(d3))
+            shrink = where(big > MAX_STEP, MAX_STEP / where(big > MAX_STEP, big, 1.0), 1.0)
+            n1 = clip(t1 + d1 * shrink, lo1, hi1)
+            n2 = clip(t2 + d2 * shrink, lo2, hi2)
+            n3 = clip(t3 + d3 * shrink, lo3, hi3)
+            fx_, fy_, fz_, na0, nb0, nc0, na1, nb1, nc1, na2, nb2, nc2 = residual(
+                p, alpha, fx, fy, fz, n1, n2, n3
+            )
+            ncost = fx_ * fx_ + fy_ * fy_ + fz_ * fz_
+            take = active & (ncost < cost)
+            moved = np.maximum(np.maximum(np.abs(n1 - t1), np.abs(n2 - t2)), np.abs(n3 - t3))
+            t1 = where(take, n1, t1)
+            t2 = where(take, n2, t2)
+            t3 = where(take, n3, t3)
+            ex = where(take, fx_, ex)
+            ey = where(take, fy_, ey)
+            ez = where(take, fz_, ez)
+            a0 = where(take, na0, a0)
+            b0 = where(take, nb0, b0)
+            c0 = where(take, nc0, c0)
+            a1 = where(take, na1, a1)
+            b1 = where(take, nb1, b1)
+            c1 = where(take, nc1, c1)
+            a2 = where(take, na2, a2)
+            b2 = where(take, nb2, b2)
+            c2 = where(take, nc2, c2)
+            # Stalled: the step (taken or not) is negligible, the damping has
+            # run away, or an accepted step barely lowered the cost (a local
+            # minimum with a non-zero residual: the target is out of reach).
+            stalled = (
+                (moved < STEP_TOL)
+                | (lam > LAM_MAX)
+                | (take & (cost - ncost <= REL_DECREASE * cost))
+            )
+            cost = where(take, ncost, cost)
+            lam = where(take, np.maximum(lam * 0.1, LAM_MIN), lam * 10.0)
+            active = active & (cost > STOP_TOL * STOP_TOL) & not_(stalled)
+        return t1, t2, t3, np.sqrt(cost), iters
+
+    @jit
+    def first_solve(p, alpha, fx, fy, fz, lo1, hi1, lo2, hi2, lo3, hi3, tab, tabp):
+        # theta1 from the target alone, then the flexion angles from the
+        # tabulated start, then the bounded solve (theta1 stays free there:
+        # its Jacobian column is normal to the flexion plane, so it moves only
+        # if the root lies outside its limits or the target is out of reach).
+        t1, Z = theta1_root(p[0], p[1], fx, fz)
+        t2, t3 = seed(p, fy, Z, 1.0, tab, tabp)
+        return lm(p, alpha, fx, fy, fz, t1, t2, t3, lo1, hi1, lo2, hi2, lo3, hi3)
+
+    return root_in, theta1_root, seed, lm, first_solve
+
+
+def _where_np(cond, a, b):
+    return np.where(cond, a, b)
+
+
+def _lookup_np(x, inv_dx, fp):
+    # Linear interpolation on the uniform grid x = 0, 1/inv_dx, ..., clamped.
+    k = np.clip(x * inv_dx, 0.0, fp.shape[0] - 1.0)
+    i = np.minimum(k.astype(np.intp), fp.shape[0] - 2)
+    return fp[i] + (k - i) * (fp[i + 1] - fp[i])
+
+
+root_in_np, theta1_root_np, seed_np, lm_np, first_solve_np = _build(
+    ellipse_contact_frame,
+    ellipse_contact_derivative,
+    _kernels._fingertip_and_jacobian_np,
+    _where_np,
+    np.any,
+    np.logical_not,
+    np.clip,
+    _lookup_np,
+)
+
+HAVE_NUMBA = _kernels.HAVE_NUMBA
+
+if HAVE_NUMBA:
+    import numba
+
+    _jit = numba.njit(cache=True, fastmath=True, nogil=True)
+
+    @_jit
+    def _where_nb(cond, a, b):  # pragma: no cover - compiled
+        return a if cond else b
+
+    @_jit
+    def _any_nb(x):  # pragma: no cover - compiled
+        return x
+
+    @_jit
+    def _not_nb(x):  # pragma: no cover - compiled
+        return not x
+
+    @_jit
+    def _clip_nb(x, lo, hi):  # pragma: no cover - compiled
+        return min(max(x, lo), hi)
+
+    @_jit
+    def _lookup_nb(x, inv_dx, fp):  # pragma: no cover - compiled
+        n = fp.shape[0]
+        k = min(max(x * inv_dx, 0.0), n - 1.0)
+        i = min(int(k), n - 2)
+        return fp[i] + (k - i) * (fp[i + 1] - fp[i])
+
+    _root_in_nb, _theta1_root_nb, _seed_nb, _lm_nb, _first_solve_nb = _build(
+        _jit(ellipse_contact_frame),
+        _jit(ellipse_contact_derivative),
+        _kernels._tipjac_nb,
+        _where_nb,
+        _any_nb,
+        _not_nb,
+        _clip_nb,
+        _lookup_nb,
+        _jit,
+    )
+
+    @_jit
+    def first_solve_loop(p, alpha, targets, box, tab, tabp, theta, err,
+                         iters):  # pragma: no cover - compiled
+        for i in range(targets.shape[0]):
+            t1, t2, t3, e, it = _first_solve_nb(
+                p, alpha, targets[i, 0], targets[i, 1], targets[i, 2],
+                box[0, 0], box[0, 1], box[1, 0], box[1, 1], box[2, 0], box[2, 1],
+                tab, tabp,
+            )
+            theta[i, 0] = t1
+            theta[i, 1] = t2
+            theta[i, 2] = t3
+            err[i] = e
+            iters[i] = it
+
+    @_jit
+    def lm_loop(p, alpha, targets, start, box, theta, err, iters):  # pragma: no cover - compiled
+        for i in range(targets.shape[0]):
+            t1, t2, t3, e, it = _lm_nb(
+                p, alpha, targets[i, 0], targets[i, 1], targets[i, 2],
+                start[i, 0], start[i, 1], start[i, 2],
+                box[0, 0], box[0, 1], box[1, 0], box[1, 1], box[2, 0], box[2, 1],
+            )
+            theta[i, 0] = t1
+            theta[i, 1] = t2
+            theta[i, 2] = t3
+            err[i] = e
+            iters[i] = it
+
+    @_jit
+    def root_loop(a, c, targets, theta1, Z):  # pragma: no cover - compiled
+        for i in range(targets.shape[0]):
+            t, z = _theta1_root_nb(a, c, targets[i, 0], targets[i, 2])
+            theta1[i] = t
+            Z[i] = z

@@ -1,0 +1,158 @@
+"""The result of an inverse-kinematics solve, the same for every method."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["IKResult"]
+
+
+def _fmt(x):
+    return f"{x:.3g}"
+
+
+@dataclass(frozen=True, eq=False)
+class IKResult:
+    """Joint angles for fingertip targets, with their errors and flags.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (..., 4)
+        Joint angles theta1..theta4, rad.
+    tip : ndarray, shape (..., 3)
+        Fingertip of ``theta`` (forward kinematics), mm.
+    target : ndarray, shape (..., 3)
+        The targets, mm.
+    residual : ndarray, shape (...)
+        Distance between ``tip`` and ``target``, mm.
+    converged : ndarray of bool, shape (...)
+        ``residual <= tol`` and ``theta`` within the joint limits: the target
+        is solved.
+    within_limits : ndarray of bool, shape (...)
+        ``theta`` lies within the joint limits used by the solve.
+    reachable : ndarray of bool, shape (...), or None
+        Whether the target can be reached exactly at all with the coupling,
+        the limits ignored (each angle in ``condyle.ik.newton.EXTENDED_LIMITS``).
+        ``reachable & ~converged`` marks targets reachable only outside the
+        limits (for instance with a hyperextended MCP, theta2 < 0). None when
+        the method does not find out (``pcl`` without ``refine``,
+        ``optimize``).
+    iterations : ndarray of int, shape (...)
+        Iterations spent on each target (0 for a plain look-up).
+    method : str
+        ``"newton"``, ``"pcl"`` or ``"optimize"``.
+    tol : float
+        The residual tolerance of ``converged``, mm.
+    message : str
+        A one-line summary.
+    """
+
+    theta: np.ndarray
+    tip: np.ndarray
+    target: np.ndarray
+    residual: np.ndarray
+    converged: np.ndarray
+    within_limits: np.ndarray
+    reachable: np.ndarray | None
+    iterations: np.ndarray
+    method: str
+    tol: float
+    message: str = ""
+
+    def __post_init__(self):
+        if not self.message:
+            object.__setattr__(self, "message", self._message())
+
+    @classmethod
+    def build(cls, finger, theta, target, *, limits, method, tol, iterations, reachable=None):
+        """Assemble a result from angles: computes tips, residuals and flags.
+
+        Parameters
+        ----------
+        finger : Finger
+            The finger (coupling and limits as the solve used them).
+        theta : ndarray, shape (..., 4)
+            Joint angles, rad.
+        target : ndarray, shape (..., 3)
+            Targets, mm.
+        limits : ndarray, shape (4, 2)
+            Joint limits, rad.
+        """
+        theta = np.asarray(theta, dtype=float)
+        target = np.asarray(target, dtype=float)
+        tip = finger.fk(theta)
+        residual = np.linalg.norm(tip - target, axis=-1)
+        within = np.all((theta >= limits[:, 0]) & (theta <= limits[:, 1]), axis=-1)
+        converged = (residual <= tol) & within
+        batch = theta.shape[:-1]
+        iterations = np.broadcast_to(np.asarray(iterations, dtype=np.int64), batch).copy()
+        if reachable is not None:
+            reachable = np.asarray(reachable, dtype=bool).reshape(batch) | converged
+        return cls(theta, tip, target, residual, converged, within, reachable, iterations,
+                   method, float(tol))
+
+    # ------------------------------------------------------------------ summaries
+    @property
+    def success(self):
+        """True when every target converged."""
+        return bool(np.all(self.converged))
+
+    @property
+    def n_converged(self):
+        """How many targets converged."""
+        return int(np.count_nonzero(self.converged))
+
+    @property
+    def outside_limits(self):
+        """Targets ``(...)`` reachable only outside the limits (False where unknown)."""
+        if self.reachable is None:
+            return np.zeros(self.converged.shape, dtype=bool)
+        return self.reachable & ~self.converged
+
+    def _message(self):
+        n = self.converged.size
+        if n == 0:
+            return f"{self.method}: no targets."
+        text = (f"{self.method}: {self.n_converged} of {n} targets converged "
+                f"(residual max {_fmt(float(self.residual.max()))} mm, "
+                f"mean {_fmt(float(self.residual.mean()))} mm")
+        if self.reachable is not None:
+            out = int(np.count_nonzero(self.outside_limits))
+            never = int(np.count_nonzero(~self.reachable))
+            text += f"; {out} reachable only outside the limits, {never} out of reach"
+        bad = int(np.count_nonzero(~self.within_limits))
+        if bad:
+            text += f"; {bad} poses outside the limits"
+        return text + ")."
+
+    def summary(self):
+        """A paragraph for people: counts, residuals and the limits.
+
+        Examples
+        --------
+        >>> import condyle
+        >>> res = condyle.ik.solve(condyle.Finger.paper(), [[0.0, 40.0, 60.0], [0.0, 0.0, 150.0]])
+        >>> print(res.summary())  # doctest: +ELLIPSIS
+        0 of 2 targets solved by newton within 1e-06 mm and the joint limits.
+        Fingertip residual: max 61 mm, mean 33.1 mm. 1 targets are reachable only
+        outside the joint limits and 1 are out of reach altogether.
+        """
+        n = self.converged.size
+        lines = [f"{self.n_converged} of {n} targets solved by {self.method} within "
+                 f"{self.tol:g} mm and the joint limits."]
+        if n:
+            lines.append(f"Fingertip residual: max {_fmt(float(self.residual.max()))} mm, "
+                         f"mean {_fmt(float(self.residual.mean()))} mm.")
+        if self.reachable is not None:
+            out = int(np.count_nonzero(self.outside_limits))
+            never = int(np.count_nonzero(~self.reachable))
+            lines.append(f"{out} targets are reachable only outside the joint limits "
+                         f"and {never} are out of reach altogether.")
+        else:
+            lines.append("Reachability outside the limits was not checked.")
+        bad = int(np.count_nonzero(~self.within_limits))
+        if bad:
+            lines.append(f"{bad} returned poses lie outside the joint limits.")
+        return " ".join(lines)

@@ -1,0 +1,361 @@
+"""Newton IK: theta1 from the target alone, then the coupled flexion angles.
+
+The paper's root-finding method (section II-C, eqs. (10)-(14), Algorithm 2),
+made exact, bounded and batch-wise:
+
+1. theta1 (MCP Ad/Ab) is the only movement out of the flexion plane, so it
+   follows from the target alone: the target must lie on the Ad/Ab ellipse's
+   normal line at the contact point (eq. (10)), a 1-D root bracketed on
+   (-pi/2, pi/2) and found by safeguarded Newton. The signed distance along
+   that normal is the target's coordinate Z in the flexion plane.
+2. In that plane the flexion chain with the PIP-DIP coupling
+   ``theta4 = theta3 / alpha`` has two unknowns for two coordinates (eq. (12)).
+   A start from a table of the chain's reach (exact for a circular MCP) is
+   polished by box-constrained Levenberg-Marquardt with the analytic
+   Jacobian (eqs. (13)-(14) with damping), theta1 included, so that a
+   target out of reach ends at a local minimum of the fingertip error
+   within the limits, which is the nearest reachable in-limit pose.
+3. A target not solved from that start gets more starts: the other roots of
+   eq. (10) (there are up to three when the target lies inside the Ad/Ab
+   ellipse's evolute), both signs of theta3 and the middle of the limits. If
+   none solves it, the same solve with the limits widened to
+   :data:`EXTENDED_LIMITS` tells whether the target is reachable outside the
+   limits (``IKResult.reachable``).
+
+Every loop has a bound; a target is ``converged`` only if its fingertip
+residual is within ``tol`` *and* its angles within the limits. The maths of
+steps 1-2 is written once in :mod:`condyle.ik._kernel` and runs compiled
+(numba, one loop over targets) or vectorised (numpy).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _kernels
+from .._validation import CondyleError, as_finite_array, as_points, as_positive
+from ..finger import Finger
+from . import _kernel as kern
+from ._result import IKResult
+
+__all__ = ["DEFAULT_TOL", "EXTENDED_LIMITS", "solve_newton", "theta1_from_target"]
+
+#: Default residual tolerance of ``converged``, mm (the solver itself goes to ~1e-11 mm).
+DEFAULT_TOL = 1e-6
+#: Limits ``(3, 2)`` rad of (theta1, theta2, theta3) for the reachability check: theta1
+#: on the branch of eq. (10) that points the finger forward, the flexion angles anywhere.
+EXTENDED_LIMITS = np.array([[-0.5 * np.pi, 0.5 * np.pi], [-np.pi, np.pi], [-np.pi, np.pi]])
+#: Samples of theta3 on [0, pi] from which the start table is made.
+TABLE_FINE = 8193
+#: Entries of the start table (uniform in sqrt(d_max - d)).
+TABLE_SIZE = 4097
+#: Grid on (-pi/2, pi/2) scanned for the other roots of eq. (10).
+ROOT_SCAN = 129
+#: Bisections refining each critical point of eq. (10)'s g (2^-40 of a grid step).
+CRIT_BISECT = 40
+#: Most roots of eq. (10) tried per target (an ellipse has at most four normals through a
+#: point, at most three of them on the forward half).
+MAX_ROOTS = 3
+_BACKENDS = ("auto", "numba", "numpy")
+
+
+# ---------------------------------------------------------------------- set-up
+def _seed_table(p, alpha):
+    """Tables of the flexion chain's reach at theta2 = 0, for :func:`_kernel.seed`.
+
+    Returns ``tab (4, TABLE_SIZE)`` (theta3 and direction by distance from
+    the MCP F/E centre; the same from the MCP contact point) and ``tabp``
+    ``(d_max, 1/ds, v_max, 1/ds')``.
+    """
+    t3 = np.linspace(0.0, np.pi, TABLE_FINE)
+    Y, Z, _, _ = _kernels.planar_tip(p, np.zeros_like(t3), t3, t3 / alpha)
+    rows, params = [], []
+    for dist, ang in ((np.hypot(Y, Z + p[2]), np.arctan2(Y, Z + p[2])),
+                      (np.hypot(Y, Z), np.arctan2(Y, Z))):
+        # Keep the part where the reach shrinks as theta3 grows (all of it for
+        # a finger-like chain): there theta3 is a function of the distance.
+        shrinking = np.diff(dist) < 0
+        m = len(dist) if shrinking.all() else int(np.argmin(shrinking)) + 1
+        if m < 2:  # pragma: no cover - a chain whose reach grows with flexion
+            rows += [np.zeros(TABLE_SIZE), np.zeros(TABLE_SIZE)]
+            params += [dist[0], 1.0]
+            continue
+        s = np.sqrt(np.maximum(dist[0] - dist[:m], 0.0))
+        grid = np.linspace(0.0, s[-1], TABLE_SIZE)
+        rows += [np.interp(grid, s, t3[:m]), np.interp(grid, s, ang[:m])]
+        params += [dist[0], (TABLE_SIZE - 1) / s[-1]]
+    return np.ascontiguousarray(rows), np.array(params)
+
+
+def _resolve(finger, alpha, limits):
+    if not isinstance(finger, Finger):
+        raise CondyleError(f"Expected `finger` to be a Finger, got {type(finger).__name__}.")
+    changes = {}
+    if alpha is not None:
+        changes["alpha"] = as_positive(alpha, "alpha")
+    if limits is not None:
+        changes["limits"] = as_finite_array(limits, "limits")
+    return finger.replace(**changes) if changes else finger
+
+
+def _use_numba(backend):
+    if backend not in _BACKENDS:
+        raise CondyleError(f"Expected `backend` to be one of {_BACKENDS}, got {backend!r}.")
+    if backend == "numba" and not kern.HAVE_NUMBA:
+        raise CondyleError("backend='numba' needs numba, which is not installed.")
+    return backend != "numpy" and kern.HAVE_NUMBA
+
+
+# ---------------------------------------------------------------------- batch kernels
+def _first(p, alpha, targets, box, tab, tabp, numba):
+    n = targets.shape[0]
+    if numba:
+        theta = np.empty((n, 3))
+        err = np.empty(n)
+        iters = np.empty(n, dtype=np.int64)
+        kern.first_solve_loop(p, alpha, targets, box, tab, tabp, theta, err, iters)
+        return theta, err, iters
+    t1, t2, t3, err, iters = kern.first_solve_np(
+        p, alpha, targets[:, 0], targets[:, 1], targets[:, 2], *box.ravel(), tab, tabp
+    )
+    return np.stack([t1, t2, t3], axis=-1), err, iters
+
+
+def _lm(p, alpha, targets, start, box, numba):
+    n = targets.shape[0]
+    if numba:
+        theta = np.empty((n, 3))
+        err = np.empty(n)
+        iters = np.empty(n, dtype=np.int64)
+        kern.lm_loop(p, alpha, targets, np.ascontiguousarray(start), box, theta, err, iters)
+        return theta, err, iters
+    t1, t2, t3, err, iters = kern.lm_np(
+        p, alpha, targets[:, 0], targets[:, 1], targets[:, 2],
+        start[:, 0], start[:, 1], start[:, 2], *box.ravel(),
+    )
+    return np.stack([t1, t2, t3], axis=-1), err, iters
+
+
+def _plane_z(p, t1, fx, fz):
+    """The target's coordinate Z in the flexion plane for a given theta1 (any, not a root)."""
+    u, z, c, s = kern.ellipse_contact_frame(p[0], p[1], t1)
+    return (fx - u) * s + (fz - z) * c
+
+
+def _g_and_slope(p, fx, fz, t):
+    u, z, c, s = kern.ellipse_contact_frame(p[0], p[1], t)
+    du, dz, dph = kern.ellipse_contact_derivative(p[0], p[1], t)
+    Z = (fx - u) * s + (fz - z) * c
+    return (fx - u) * c - (fz - z) * s, -du * c + dz * s - dph * Z
+
+
+def _all_roots(p, targets):
+    """Up to :data:`MAX_ROOTS` roots of eq. (10) per target, ``(n, MAX_ROOTS)`` rad (NaN: none).
+
+    g(theta1) is monotone between its critical points (where the target
+    crosses the evolute, the centre of curvature), so the critical points,
+    found on a grid and refined by bisection, cut (-pi/2, pi/2) into pieces
+    holding at most one root each: close pairs of roots are not missed.
+    """
+    n = targets.shape[0]
+    fx, fz = targets[:, 0:1], targets[:, 2:3]
+    grid = np.linspace(-kern.HALF_PI, kern.HALF_PI, ROOT_SCAN)
+    _, slope = _g_and_slope(p, fx, fz, grid)
+    change = np.signbit(slope[:, :-1]) != np.signbit(slope[:, 1:])
+    rows, k = np.nonzero(change)
+    lo, hi = grid[k], grid[k + 1]
+    s_lo = np.signbit(slope[rows, k])
+    for _ in range(CRIT_BISECT):
+        mid = 0.5 * (lo + hi)
+        same = np.signbit(_g_and_slope(p, fx[rows, 0], fz[rows, 0], mid)[1]) == s_lo
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    # Piece ends: -pi/2, the critical points in order, pi/2.
+    ends = np.full((n, ROOT_SCAN + 1), np.inf)
+    ends[:, 0] = -kern.HALF_PI
+    slot = np.cumsum(change, axis=1)[rows, k]
+    ends[rows, slot] = 0.5 * (lo + hi)
+    ends[np.arange(n), change.sum(axis=1) + 1] = kern.HALF_PI
+    ends = np.sort(ends, axis=1)[:, : int(change.sum(axis=1).max(initial=0)) + 2]
+    finite = np.isfinite(ends)
+    g = np.where(finite, _g_and_slope(p, fx, fz, np.where(finite, ends, 0.0))[0], np.nan)
+    crossing = np.signbit(g[:, :-1]) != np.signbit(g[:, 1:])
+    crossing &= np.isfinite(g[:, 1:])
+    idx = np.argsort(~crossing, axis=1, kind="stable")[:, :MAX_ROOTS]
+    valid = np.take_along_axis(crossing, idx, axis=1)
+    rows, j = np.nonzero(valid)
+    piece = idx[rows, j]
+    lo, hi = ends[rows, piece], ends[rows, piece + 1]
+    sgn = np.where(g[rows, piece] > 0.0, 1.0, -1.0)
+    t, _ = kern.root_in_np(p[0], p[1], fx[rows, 0], fz[rows, 0], 0.5 * (lo + hi), lo, hi, sgn)
+    roots = np.full((n, MAX_ROOTS), np.nan)
+    roots[rows, j] = t
+    return roots
+
+
+def _starts(p, targets, roots, tab, tabp, box):
+    """Starts ``(n, k, 3)`` from every root and both signs of theta3, plus the box's middle."""
+    n = targets.shape[0]
+    starts = []
+    for j in range(roots.shape[1]):
+        t1 = roots[:, j]
+        ok = np.isfinite(t1)
+        t1 = np.where(ok, t1, 0.0)
+        Z = _plane_z(p, t1, targets[:, 0], targets[:, 2])
+        for branch in (1.0, -1.0):
+            t2, t3 = kern.seed_np(p, targets[:, 1], Z, branch, tab, tabp)
+            start = np.stack([t1, t2, t3], axis=-1)
+            start[~ok] = np.nan
+            starts.append(start)
+    mid = np.broadcast_to(box.mean(axis=1), (n, 3)).copy()
+    first = roots[:, 0]
+    mid[:, 0] = np.where(np.isfinite(first), np.clip(first, box[0, 0], box[0, 1]), mid[:, 0])
+    starts.append(mid)
+    return np.stack(starts, axis=1)
+
+
+def _multi_start(p, alpha, targets, starts, box, tol, numba):
+    """The best of several starts per target; stops early for targets solved."""
+    n = targets.shape[0]
+    best = np.full((n, 3), np.nan)
+    best_err = np.full(n, np.inf)
+    iters = np.zeros(n, dtype=np.int64)
+    for j in range(starts.shape[1]):
+        todo = np.nonzero((best_err > tol) & np.all(np.isfinite(starts[:, j]), axis=1))[0]
+        if todo.size == 0:
+            continue
+        th, err, it = _lm(p, alpha, targets[todo], starts[todo, j], box, numba)
+        iters[todo] += it
+        better = err < best_err[todo]
+        best[todo[better]] = th[better]
+        best_err[todo[better]] = err[better]
+    return best, best_err, iters
+
+
+# ---------------------------------------------------------------------- public
+def theta1_from_target(finger, targets):
+    """theta1 and the in-plane coordinate Z from targets alone (paper eq. (10)).
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger (only its Ad/Ab semi-axes a1, c1 matter).
+    targets : array_like, shape (..., 3)
+        Fingertip targets, mm.
+
+    Returns
+    -------
+    theta1 : ndarray, shape (...)
+        The root of eq. (10) on (-pi/2, pi/2), rad (not clipped to the limits).
+    Z : ndarray, shape (...)
+        The target's signed distance along the Ad/Ab normal, i.e. its z
+        coordinate in frame 1's flexion plane, mm (its y coordinate is the
+        target's y).
+
+    Examples
+    --------
+    >>> import condyle
+    >>> finger = condyle.Finger.paper()
+    >>> t1, Z = theta1_from_target(finger, finger.fk(np.radians([10, 20, 35, 5])))
+    >>> round(float(np.degrees(t1)), 9)
+    10.0
+    """
+    finger = _resolve(finger, None, None)
+    targets = as_points(targets, "targets")
+    p = finger.to_paper()
+    t, Z = kern.theta1_root_np(p[0], p[1], targets[..., 0], targets[..., 2])
+    return np.asarray(t), np.asarray(Z)
+
+
+def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
+                 respect_limits=True, backend="auto"):
+    """Inverse kinematics by root finding and Newton (paper eqs. (10)-(14)).
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger; its ``alpha`` and ``limits`` unless overridden.
+    targets : array_like, shape (..., 3)
+        Fingertip targets in frame 0, mm. NaN or infinite entries are
+        rejected.
+    alpha : float, optional
+        PIP-DIP coupling ratio, ``theta3 = alpha * theta4`` (default the
+        finger's).
+    limits : array_like, shape (4, 2), optional
+        Joint limits, rad (default the finger's).
+    tol : float
+        Residual tolerance of ``converged``, mm.
+    respect_limits : bool
+        With False the solve ignores the limits (angles within
+        :data:`EXTENDED_LIMITS`): targets reachable only outside the limits
+        come back solved, flagged ``within_limits=False`` and not
+        ``converged``.
+    backend : {"auto", "numba", "numpy"}
+        Compiled per-target loops (numba, the default when installed) or
+        vectorised numpy; both run the same maths.
+
+    Returns
+    -------
+    IKResult
+        ``theta (..., 4)`` rad with ``theta4 = theta3 / alpha``, the tips,
+        residuals, flags and ``reachable`` (an exact solution exists, the
+        limits ignored).
+
+    Examples
+    --------
+    >>> import condyle
+    >>> finger = condyle.Finger.paper_elliptic()
+    >>> targets = finger.fk(finger.couple([0.1, -0.2], [0.3, 0.9], [0.6, 1.2]))
+    >>> res = solve_newton(finger, targets)
+    >>> res.converged, bool(res.residual.max() < 1e-9)
+    (array([ True,  True]), True)
+    >>> res = solve_newton(finger, [[0.0, 0.0, 150.0]])   # 57.5 mm too far
+    >>> res.converged, res.reachable, np.round(res.residual, 6)
+    (array([False]), array([False]), array([57.5]))
+    >>> res = solve_newton(condyle.Finger.paper(), [[0.0, 40.0, 60.0]])  # needs theta2 < 0
+    >>> res.converged, res.reachable, np.round(res.residual, 3)
+    (array([False]), array([ True]), array([5.219]))
+    >>> res = solve_newton(condyle.Finger.paper(), [[0.0, 40.0, 60.0]], respect_limits=False)
+    >>> res.residual < 1e-9, res.within_limits, round(float(np.degrees(res.theta[0, 1])), 3)
+    (array([ True]), array([False]), -7.704)
+    """
+    finger = _resolve(finger, alpha, limits)
+    targets = as_points(targets, "targets")
+    tol = as_positive(tol, "tol")
+    numba = _use_numba(backend)
+    alpha = finger.alpha
+    p = finger.to_paper()
+    batch = targets.shape[:-1]
+    flat = np.ascontiguousarray(targets.reshape(-1, 3))
+    n = flat.shape[0]
+    box = finger.coupled_limits if respect_limits else EXTENDED_LIMITS.copy()
+    tab, tabp = _seed_table(p, alpha)
+
+    theta3 = np.zeros((n, 3))
+    err = np.zeros(n)
+    iters = np.zeros(n, dtype=np.int64)
+    reachable = np.ones(n, dtype=bool)
+    if n:
+        theta3, err, iters = _first(p, alpha, flat, box, tab, tabp, numba)
+        todo = np.nonzero(err > tol)[0]
+        if todo.size:
+            sub = flat[todo]
+            roots = _all_roots(p, sub)
+            starts = _starts(p, sub, roots, tab, tabp, box)
+            th, e, it = _multi_start(p, alpha, sub, starts, box, tol, numba)
+            iters[todo] += it
+            better = e < err[todo]
+            theta3[todo[better]] = th[better]
+            err[todo[better]] = e[better]
+            still = e > tol
+            reachable[todo[still]] = False
+            if respect_limits and np.any(still):
+                # Reachable at all? The same starts with the limits widened.
+                idx = todo[still]
+                wide = _starts(p, sub[still], roots[still], tab, tabp, EXTENDED_LIMITS)
+                _, e2, it2 = _multi_start(p, alpha, sub[still], wide, EXTENDED_LIMITS, tol, numba)
+                iters[idx] += it2
+                reachable[idx] = e2 <= tol
+    theta = np.concatenate([theta3, theta3[:, 2:3] / alpha], axis=1).reshape(*batch, 4)
+    return IKResult.build(finger, theta, targets, limits=finger.limits, method="newton", tol=tol,
+                          iterations=iters.reshape(batch), reachable=reachable.reshape(batch))
