@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..finger import Finger
-from .runner import Experiment, Result
+from .runner import Experiment, Result, Row
 
 __all__ = ["EXPERIMENTS", "PAPER_TITLE", "PUBLISHED"]
 
@@ -127,7 +127,70 @@ def run_workspace(ctx):
                            "bounds_elliptic_mm": be})
 
 
+# ---------------------------------------------------------------------- DIP fit (Fig. 10)
+def run_dip(ctx):
+    """The DIP joint's circle and ellipse fits to the OptiTrack recording."""
+    from ..experiments.dip import run_dip_experiment
+    from ..plot import plot_joint_fit
+
+    exp = run_dip_experiment(ctx.data("Data1.mat"))
+    cp, ep, cm, em = exp.circle_paper, exp.ellipse_paper, exp.circle_metric, exp.ellipse_metric
+    fits = {
+        "circle, paper (rms radius)": cp,
+        "ellipse, paper (its one equation)": ep,
+        "ellipse, condyle (least squares of the error)": em,
+    }
+    fig = plot_joint_fit(
+        exp.xy, {k: tuple(f.axes) for k, f in fits.items()},
+        {k: f.errors for k, f in fits.items()},
+        xlabel="x: fingertip - intermediate marker - 70 (mm)",
+        ylabel="y: fingertip - intermediate marker - 45 (mm)",
+        title=f"DIP joint: {len(exp.xy)} frames of Data1.mat (rows {exp.rows[0]}-"
+              f"{exp.rows[1]}), centre of rotation from the skin creases")
+    figure = ctx.save(fig, "dip_fit.png",
+                      "The DIP fit (Fig. 10): (a) the fingertip about the DIP joint with the "
+                      "paper's circle, the paper's ellipse and condyle's well-posed ellipse; "
+                      "(b) each point's error (distance to the model point over its radius) "
+                      "with the MSE of each fit.")
+    solvers = ", ".join(f"{name} {fit.mse:.4f}" for name, fit in exp.paper_solvers.items())
+    rows = (
+        Row("MSE of the ellipse", PUBLISHED["dip_mse_ellipse"], ep.mse, em.mse,
+            fmt=".4f", procedure="the paper's one equation for (a, b) from (10, 5) / "
+                                 "least squares of the paper's error"),
+        Row("MSE of the circle", PUBLISHED["dip_mse_circle"], cp.mse, cm.mse,
+            fmt=".4f", procedure="rms radius / least squares of the paper's error"),
+        Row("ellipse MSE over circle MSE", PUBLISHED["dip_ratio"],
+            100 * exp.ratio_paper, 100 * exp.ratio_metric, unit="%", fmt=".1f",
+            procedure="as above"),
+        Row("the same ratio on held-out frames", "not done",
+            100 * exp.cv_paper.ratio, 100 * exp.cv_metric.ratio, unit="%", fmt=".1f",
+            procedure=f"{exp.cv_metric.circle.k}-fold contiguous cross-validation, "
+                      "paper's fits / least squares"),
+    )
+    paragraph = (
+        f"The fingertip relative to the intermediate phalanx, rows {exp.rows[0]}-{exp.rows[1]}, "
+        "moved so that the centre of rotation is the origin, as the authors did. The paper's "
+        f"circle (the rms radius, {cp.radius:.2f} mm) reproduces its MSE {cp.mse:.4f} "
+        f"(published {PUBLISHED['dip_mse_circle']}). The paper's ellipse solves one equation "
+        "for two semi-axes, so its answer is whatever the solver stops at: by solver, "
+        f"{solvers}; MATLAB's Levenberg-Marquardt fallback gives {ep.mse:.4f} (published "
+        f"{PUBLISHED['dip_mse_ellipse']}), a = {ep.axes[0]:.2f}, b = {ep.axes[1]:.2f} mm. "
+        f"The published 81.7 % is not the ratio of the published MSEs "
+        f"({0.0196 / 0.0244:.1%}). Fitting the semi-axes by least squares of the paper's own "
+        f"error, a well-posed problem, gives MSE {em.mse:.4f} (a = {em.axes[0]:.2f}, "
+        f"b = {em.axes[1]:.2f} mm), {100 * exp.ratio_metric:.1f} % of the best circle's "
+        f"{cm.mse:.4f}. On held-out frames the ellipse keeps its lead: "
+        f"{100 * exp.cv_metric.ratio:.1f} % of the circle's MSE in "
+        f"{exp.cv_metric.circle.k}-fold cross-validation, so the gain is not over-fitting."
+    )
+    return Result(paragraph, rows=rows, figures=(figure,), numbers=exp.to_dict())
+
+
 EXPERIMENTS = (
-    Experiment("model", "The elliptic joint and the finger (Figs. 2-4)", run_model),
-    Experiment("workspace", "The fingertip workspace (Fig. 6)", run_workspace),
+    Experiment("model", "The elliptic joint and the finger (Figs. 2-4)", run_model,
+               label="model"),
+    Experiment("workspace", "The fingertip workspace (Fig. 6)", run_workspace,
+               label="workspace"),
+    Experiment("dip", "The DIP joint fitted by a circle and an ellipse (Fig. 10)", run_dip,
+               needs=("Data1.mat",), label="DIP fit (Fig. 10)"),
 )

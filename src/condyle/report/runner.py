@@ -79,7 +79,7 @@ class Row:
         if value is None or (isinstance(value, float) and math.isnan(value)):
             return "—"
         text = format(value, self.fmt)
-        return f"{text} {self.unit}".strip() if self.unit not in ("", "%") else text + self.unit
+        return f"{text} {self.unit}" if self.unit else text
 
     def cells(self):
         """The row's formatted cells: paper, paper's procedure, better, difference."""
@@ -119,12 +119,15 @@ class Experiment:
         ``run(ctx) -> Result``.
     needs : tuple of str
         Data files it reads from the data folder (none: a simulation).
+    label : str
+        A few words for the table's first column (default: the title).
     """
 
     name: str
     title: str
     run: Callable
     needs: tuple = ()
+    label: str = ""
 
 
 @dataclass(frozen=True)
@@ -234,12 +237,21 @@ def _missing(experiment, data_dir):
     return None
 
 
-def _reason(exc):
-    """One line saying why an experiment failed."""
+def _reason(exc, experiment, data_dir):
+    """One line saying why an experiment failed.
+
+    condyle's own errors already name the file, line and column; anything
+    else is named by its type, and, for an experiment on recorded data, the
+    files it was reading are added so that the line still says where.
+    """
     text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
     if isinstance(exc, CondyleError):
         return text or type(exc).__name__
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+    reason = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+    if experiment.needs and data_dir is not None:
+        files = ", ".join(str(Path(data_dir) / n) for n in experiment.needs)
+        reason += f" (while reading {files})"
+    return reason
 
 
 def run_experiment(experiment, ctx):
@@ -255,7 +267,8 @@ def run_experiment(experiment, ctx):
     except Exception as exc:  # one experiment's failure must not stop the others
         details = "" if isinstance(exc, CondyleError) else "".join(
             traceback.format_exception(exc)[-TRACEBACK_LINES:])
-        return Outcome(experiment, FAILED, _reason(exc), time.perf_counter() - start,
+        return Outcome(experiment, FAILED, _reason(exc, experiment, ctx.data_dir),
+                       time.perf_counter() - start,
                        details=details)
     finally:
         _close_figures()
@@ -369,11 +382,11 @@ def build_document(report):
     for o in report.outcomes:
         if o.result is not None:
             for r in o.result.rows:
-                rows.append([o.experiment.title.split(" (")[0], r.quantity, *r.cells(),
+                rows.append([o.experiment.label or o.experiment.title, r.quantity, *r.cells(),
                              r.procedure])
         elif o.status != OK:
-            rows.append([o.experiment.title.split(" (")[0], f"({o.status}: {o.reason})",
-                         "", "", "", "", ""])
+            rows.append([o.experiment.label or o.experiment.title,
+                         f"*{o.status}*: {o.reason}", "", "", "", "", ""])
     doc.table(["experiment", "quantity", "paper (as printed)", "condyle, paper's procedure",
                "condyle, better", "difference", "procedures (paper's / better)"], rows,
               numeric=(3, 4, 5))

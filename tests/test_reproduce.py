@@ -1,0 +1,218 @@
+"""The reproduction: registry, run, skip/fail handling, and the report it writes."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from condyle import CondyleError, DataFileError
+from condyle.report import EXPERIMENTS, PUBLISHED, Experiment, Result, Row, reproduce
+from condyle.report.document import Document
+from condyle.report.runner import FAILED, OK, SKIPPED, Context, run_experiment
+
+MIN_INK = 0.02
+
+
+def assert_figure(path, size=None):
+    with Image.open(path) as im:
+        im.verify()
+    with Image.open(path) as im:
+        assert im.format == "PNG"
+        if size is not None:
+            assert im.size == size
+        pixels = np.asarray(im.convert("L"), dtype=float)
+    assert np.mean(pixels < 250) > MIN_INK, f"{path} looks blank"
+
+
+# ---------------------------------------------------------------------- fake experiments
+def _tiny_figure(ctx, name):
+    from condyle.plot import new_figure
+
+    fig = new_figure(3, 2)
+    ax = fig.add_subplot()
+    ax.plot([0, 1, 2], [0, 1, 0], lw=4)
+    ax.set_xlabel("x (mm)")
+    return ctx.save(fig, name, f"a tiny test figure {name}")
+
+
+def _good(ctx):
+    fig = _tiny_figure(ctx, "good.png")
+    return Result("All is *well* with `good`.",
+                  rows=(Row("a length", "about 2 mm", 2.5, 1e-9, unit="mm"),
+                        Row("a ratio", "81.7 %", 80.5, 73.3, unit="%", fmt=".1f")),
+                  figures=(fig,), numbers={"value": np.float64(2.5), "arr": np.arange(3)})
+
+
+def _broken(ctx):
+    raise ZeroDivisionError("division by zero in the fake")
+
+
+def _bad_file(ctx):
+    raise DataFileError(ctx.data("x.txt"), "expected 15 columns, found 11", line=24, column=12)
+
+
+def _wrong_type(ctx):
+    return {"not": "a Result"}
+
+
+GOOD = Experiment("good", "A good experiment (Fig. 1)", _good, label="good")
+BROKEN = Experiment("broken", "A broken experiment", _broken)
+BAD_FILE = Experiment("badfile", "Reads a bad file", _bad_file, needs=("x.txt",))
+NEEDS_DATA = Experiment("needsdata", "Needs a file", _good, needs=("absent.txt",))
+
+
+# ---------------------------------------------------------------------- rows and documents
+def test_row_cells_quote_the_paper_and_give_the_difference():
+    row = Row("err", "\u00b12 mm", 2.5, 0.5, unit="mm")
+    assert row.cells() == ("\u00b12 mm", "2.5 mm", "0.5 mm", "-2 mm")
+    assert Row("r", "81.7 %", 80.5, 83.0, unit="%", fmt=".1f").cells()[3] == "+2.5 %"
+    assert Row("n", "none", None, 1.0).cells() == ("none", "\u2014", "1", "\u2014")
+
+
+def test_document_renders_the_same_content_twice(tmp_path):
+    png = tmp_path / "f.png"
+    Image.new("RGB", (4, 4), "red").save(png)
+    doc = Document("T <1>")
+    doc.heading("Part", status=FAILED)
+    doc.paragraph("a `b` *c* <script>")
+    doc.table(["x", "y|z"], [["1", "2"]], numeric=(1,))
+    doc.figure(png, "a red square", tmp_path)
+    doc.bullets(["one"])
+    doc.preformatted("Traceback <x>")
+    md, page = doc.markdown(), doc.html()
+    assert "## Part \u2014 failed" in md and "![a red square](f.png)" in md
+    assert "y\\|z" in md and "|---|---:|" in md
+    assert "<script>" not in page and "&lt;script&gt;" in page
+    assert "<code>b</code>" in page and "<em>c</em>" in page
+    assert '<span class="failed">failed</span>' in page
+    data = re.search(r'src="data:image/png;base64,([^"]+)"', page).group(1)
+    assert base64.b64decode(data) == png.read_bytes()
+    assert 'td class="num">2<' in page
+
+
+# ---------------------------------------------------------------------- one experiment
+def test_run_experiment_ok_skipped_and_failed(tmp_path):
+    ctx = Context(None, tmp_path)
+    ok = run_experiment(GOOD, ctx)
+    assert ok.status == OK and ok.result.rows[0].quantity == "a length"
+    assert (tmp_path / "good.png").is_file()
+    skipped = run_experiment(NEEDS_DATA, ctx)
+    assert skipped.status == SKIPPED and "no data folder given" in skipped.reason
+    failed = run_experiment(BROKEN, ctx)
+    assert failed.status == FAILED
+    assert failed.reason == "ZeroDivisionError: division by zero in the fake"
+    assert "Traceback" in failed.details
+    wrong = run_experiment(Experiment("w", "w", _wrong_type), ctx)
+    assert wrong.status == FAILED and "not Result" in wrong.reason
+
+
+def test_a_data_file_error_is_reported_with_file_line_and_column(tmp_path):
+    (tmp_path / "x.txt").write_text("1 2 3\n")
+    outcome = run_experiment(BAD_FILE, Context(tmp_path, tmp_path))
+    assert outcome.status == FAILED
+    assert outcome.reason.endswith("x.txt, line 24, column 12: expected 15 columns, found 11")
+    assert outcome.details == ""  # a user-facing error needs no traceback
+
+
+def test_missing_file_in_a_data_folder_skips_with_the_name(tmp_path):
+    outcome = run_experiment(NEEDS_DATA, Context(tmp_path, tmp_path))
+    assert outcome.status == SKIPPED
+    assert outcome.reason == f"needs absent.txt, not found in {tmp_path}"
+
+
+# ---------------------------------------------------------------------- the whole run
+def test_reproduce_writes_the_report_and_says_what_failed(tmp_path):
+    lines = []
+    report = reproduce(None, tmp_path / "out", experiments=[GOOD, BROKEN, NEEDS_DATA],
+                       progress=lines.append)
+    assert not report.success
+    assert [o.status for o in report.outcomes] == [OK, FAILED, SKIPPED]
+    assert report.message.startswith("1 of 3 experiments ran; 1 failed (broken); "
+                                     "1 skipped (needsdata)")
+    assert lines[0] == "[1/3] good: A good experiment (Fig. 1) ..."
+    assert re.fullmatch(r"\[1/3\] good: ok in \d+\.\d s", lines[1])
+    assert "failed" in lines[3] and "ZeroDivisionError" in lines[3]
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["good.png", "report.html", "report.md",
+                                                      "results.json"]
+    md = (out / "report.md").read_text()
+    assert "| good | a length | about 2 mm | 2.5 mm | 1e-09 mm | -2.5 mm |" in md
+    assert "| 81.7 % | 80.5 % | 73.3 % | -7.2 % |" in md
+    assert "`broken` failed: ZeroDivisionError: division by zero in the fake" in md
+    assert "`needsdata` skipped: needs absent.txt: no data folder given (--data)" in md
+    assert "Exit status 1." in md
+    assert "- `good.png`: a tiny test figure good.png" in md
+    page = (out / "report.html").read_text()
+    assert "data:image/png;base64," in page and 'src="good.png"' not in page
+    results = json.loads((out / "results.json").read_text())
+    assert results["success"] is False
+    assert results["experiments"][0]["numbers"] == {"value": 2.5, "arr": [0, 1, 2]}
+    assert results["experiments"][1]["reason"].startswith("ZeroDivisionError")
+
+
+def test_reproduce_succeeds_when_only_skips(tmp_path):
+    report = reproduce(None, tmp_path, experiments=[GOOD, NEEDS_DATA])
+    assert report.success and len(report.skipped) == 1
+    assert "Exit status 0." in report.paths["md"].read_text()
+
+
+def test_reproduce_rejects_bad_arguments(tmp_path):
+    with pytest.raises(CondyleError, match="no such folder"):
+        reproduce(tmp_path / "nope", tmp_path)
+    with pytest.raises(CondyleError, match="Unknown experiment 'nope'; expected one of model"):
+        reproduce(None, tmp_path, experiments=["nope"])
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(CondyleError, match="cannot create the folder"):
+        reproduce(None, tmp_path / "file" / "out", experiments=[GOOD])
+
+
+def test_the_registry_names_every_experiment_of_the_paper():
+    names = [e.name for e in EXPERIMENTS]
+    assert len(set(names)) == len(names)
+    assert {"model", "workspace", "dip"} <= set(names)
+    needs = {e.name: e.needs for e in EXPERIMENTS}
+    assert needs["dip"] == ("Data1.mat",)
+    assert PUBLISHED["dip_mse_ellipse"] == "0.0196" and PUBLISHED["dip_ratio"] == "81.7 %"
+
+
+# ---------------------------------------------------------------------- the paper's experiments
+def test_simulated_experiments_write_their_figures(tmp_path):
+    report = reproduce(None, tmp_path, experiments=["model", "workspace"])
+    assert report.success, report.message
+    sizes = {"joint_elliptic_vs_circular.png": (1300, 450),
+             "finger_elliptic_vs_circular.png": (1100, 900), "workspace.png": (1400, 650)}
+    for name, size in sizes.items():
+        assert_figure(tmp_path / name, size)
+    model = report.outcomes[0].result.numbers
+    assert model["fk_check_max_error_mm"] < 1e-9
+
+
+def test_dip_on_the_recording_reproduces_the_published_numbers(tmp_path, data_dir):
+    report = reproduce(data_dir, tmp_path, experiments=["dip"])
+    assert report.success, report.message
+    rows = {r.quantity: r for r in report.outcomes[0].result.rows}
+    assert rows["MSE of the circle"].ours_paper == pytest.approx(0.0244, abs=5e-5)
+    assert rows["MSE of the ellipse"].ours_paper == pytest.approx(0.0196, abs=5e-5)
+    assert rows["MSE of the ellipse"].ours_better < rows["MSE of the ellipse"].ours_paper
+    assert_figure(tmp_path / "dip_fit.png", (1300, 550))
+    md = (tmp_path / "report.md").read_text()
+    assert "| 0.0196 | 0.0196 |" in md and "| 0.0244 | 0.0244 |" in md and "81.7 %" in md
+
+
+def test_corrupt_and_truncated_recordings_fail_alone(tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "Data1.mat").write_bytes(b"MATLAB 5.0 MAT-file, truncated")
+    report = reproduce(data, tmp_path / "out", experiments=["model", "dip"])
+    status = {o.name: o for o in report.outcomes}
+    assert status["model"].status == OK
+    assert status["dip"].status == FAILED
+    assert "Data1.mat" in status["dip"].reason and "MATLAB" in status["dip"].reason
+    assert not report.success
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "`dip` failed:" in md and "Data1.mat" in md
