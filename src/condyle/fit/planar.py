@@ -101,6 +101,9 @@ LSQ_TOL = 1e-10
 #: A fit whose semi-axes outgrow this multiple of the points' extent is stopped as
 #: diverging: an arc too short or too flat to determine a free centre.
 DIVERGENCE_FACTOR = 20.0
+#: Points whose spread across their main direction is below this fraction of the
+#: spread along it are collinear: no centre can be fitted.
+COLLINEAR_RTOL = 1e-9
 #: Fixed-point iterations, then Newton steps, of the closest-point search.
 FOOT_ITERATIONS = 4
 FOOT_NEWTON_STEPS = 3
@@ -774,6 +777,14 @@ def _parse_centre(centre):
     return c
 
 
+def _check_spread(xy):
+    """A fitted centre needs points that span the plane."""
+    s = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
+    if s[0] == 0 or s[-1] <= COLLINEAR_RTOL * s[0]:
+        raise CondyleError("The points of `xy` are collinear or coincide; no centre can be "
+                           "fitted (give the centre).")
+
+
 def _check_method(method):
     if method not in METHODS:
         raise CondyleError(f"Unknown method {method!r}; expected one of {', '.join(METHODS)}.")
@@ -869,9 +880,8 @@ def fit_circle(xy, centre=None, method="geometric", *, max_nfev=MAX_NFEV):
             r = float(np.mean(rho))
         c = centre
     else:
+        _check_spread(xy)
         c0, r0 = _kasa(xy)
-        if not (np.isfinite(r0) and r0 > 0):
-            raise CondyleError("The points of `xy` are collinear or coincide; no circle fits.")
         kind = _metric_circle if method == "metric" else _geometric_circle
         p, converged, nfev, note = _run_lsq(
             lambda q: kind(q, xy, None, False), lambda q: kind(q, xy, None, True),
@@ -968,6 +978,8 @@ def fit_ellipse(xy, centre=None, method="geometric", *, rotated=False,
                 else f"equation not solved after {nfev} evaluations")
         label = f"paper, {solver} from ({start[0]:.4g}, {start[1]:.4g})"
     else:
+        if centre is None:
+            _check_spread(xy)
         c0, axes0, rho0 = _ellipse_start(xy, centre, rotated)
         p0 = np.concatenate([axes0, [rho0] if rotated else [], c0 if centre is None else []])
         lower = np.r_[0.0, 0.0, [-np.inf] * (n_params - 2)]
