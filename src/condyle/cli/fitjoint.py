@@ -125,7 +125,7 @@ def _load(args):
         values, _ = read_table(path, ["x", "y"])
         first, last = _parse_rows(args.rows, len(values))
         frames = np.arange(first, last + 1)
-        return values[first - 1:last], frames, "points x, y", (first, last)
+        return values[first - 1:last], frames, "planar points", (first, last)
     from ..io import read_recording
 
     rec = read_recording(path)
