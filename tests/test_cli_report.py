@@ -70,3 +70,37 @@ def test_every_command_has_help(capsys):
             main([command, "--help"])
         assert exc.value.code == 0
         assert "usage: condyle " + command in capsys.readouterr().out
+
+
+def test_animate_writes_a_gif(tmp_path, capsys):
+    from PIL import Image
+
+    out = tmp_path / "line.gif"
+    code = main(["animate", "--trajectory", "line", "--finger", "paper-elliptic", "-o", str(out),
+                 "--fps", "5", "--max-frames", "4"])
+    assert code == 0
+    assert capsys.readouterr().out.startswith(f"condyle animate: wrote {out} (4 frames at 5 fps")
+    with Image.open(out) as im:
+        assert im.n_frames == 4 and im.format == "GIF"
+
+
+def test_animate_marks_points_out_of_reach(tmp_path, capsys):
+    out = tmp_path / "circle.gif"
+    assert main(["animate", "--trajectory", "circle", "-o", str(out), "--max-frames", "2"]) == 0
+    assert "103 of 361 points not reached (marked)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["-o", "{tmp}/a.png"], "name it *.gif"),
+    (["-o", "{tmp}/missing/a.gif"], "does not exist"),
+    (["-o", "{tmp}/a.gif", "--fps", "0"], "--fps 0"),
+    (["-o", "{tmp}/a.gif", "--max-frames", "0"], "--max-frames 0"),
+    (["-o", "{tmp}/a.gif", "--finger", "{tmp}/nofinger.toml"], "no such file"),
+])
+def test_animate_bad_options(tmp_path, capsys, argv, message):
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    assert main(["animate", "--trajectory", "heart", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("condyle animate: error: ") and err.count("\n") == 1
+    assert message.format(tmp=tmp_path) in err
+    assert not (tmp_path / "a.gif").exists()

@@ -107,7 +107,7 @@ def plot_ik(targets, solutions, *, title=None):
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{label}: max error {err.max():.3g} mm, mean {err.mean():.3g} mm",
+        ax.set_title(f"{label}\nmax error {err.max():.3g} mm, mean {err.mean():.3g} mm",
                      fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")

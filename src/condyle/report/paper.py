@@ -9,6 +9,8 @@ paper's order.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ..finger import Finger
@@ -37,6 +39,11 @@ PUBLISHED = {
 SEED = 20200
 #: The paper's workspace size.
 WORKSPACE_SAMPLES = 8000
+#: Frames and resolution of the report's animation (small: the HTML embeds it).
+ANIMATION_FRAMES = 60
+ANIMATION_DPI = 64
+#: Clouds drawn to show how much the point-cloud IK's error depends on the draw.
+PCL_SEEDS = 10
 #: The pose drawn in the finger figure, degrees (coupled: 21 = 7 * 3).
 FINGER_POSE_DEG = (10.0, 20.0, 21.0, 3.0)
 #: MODEL.md's check values: the paper finger, degrees in, mm out.
@@ -127,6 +134,138 @@ def run_workspace(ctx):
                            "bounds_elliptic_mm": be})
 
 
+# ---------------------------------------------------------------------- IK (Figs. 7-8)
+def _reached(res):
+    """Which targets a solve reached: None (not known) for a plain look-up."""
+    if res.method == "pcl" and res.reachable is None:
+        return None
+    return np.asarray(res.residual <= res.tol)
+
+
+def solve_trajectory(finger, name, method="newton"):
+    """One of the paper's trajectories and its IK, for the animation.
+
+    Returns
+    -------
+    targets : ndarray, shape (n, 3)
+        The path, mm.
+    theta : ndarray, shape (n, 4)
+        The solved angles, rad.
+    reached : ndarray of bool, shape (n,)
+        Targets solved within the joint limits (all True for a look-up,
+        which does not know).
+    """
+    from .. import ik, trajectories
+
+    targets = trajectories.trajectory(name)
+    options = {"seed": SEED} if method == "pcl" else {}
+    res = ik.solve(finger, targets, method=method, **options)
+    reached = np.asarray(res.converged) if method == "newton" else _reached(res)
+    if reached is None:
+        reached = np.ones(len(targets), dtype=bool)
+    return targets, res.theta, reached
+
+
+def _run_ik(ctx, name):
+    from .. import ik, trajectories
+    from ..plot import plot_ik
+
+    finger = Finger.paper()
+    targets = trajectories.trajectory(name)
+    timings = {}
+
+    def timed(key, **kw):
+        t0 = time.perf_counter()
+        res = ik.solve(finger, targets, **kw)
+        timings[key] = time.perf_counter() - t0
+        return res
+
+    # The paper's cloud: Algorithm 1 draws all four angles at random, uncoupled.
+    pcl = timed("PCL", method="pcl", n_samples=WORKSPACE_SAMPLES, seed=SEED, coupled=False)
+    refined = timed("PCL refined", method="pcl", n_samples=WORKSPACE_SAMPLES, seed=SEED,
+                    refine=True)
+    free = timed("Newton, limits ignored", method="newton", respect_limits=False)
+    bounded = timed("Newton", method="newton")
+    spread = [float(ik.solve(finger, targets, method="pcl", n_samples=WORKSPACE_SAMPLES,
+                             seed=s, coupled=False).residual.max())
+              for s in range(PCL_SEEDS)]
+    coupled = ik.solve(finger, targets, method="pcl", n_samples=WORKSPACE_SAMPLES, seed=SEED)
+    axis_error = float(np.max(np.abs(pcl.tip - targets)))
+    fig = plot_ik(targets, {
+        "PCL (paper): nearest of 8000 random poses": (pcl.theta, pcl.tip, None),
+        "Newton, limits ignored (paper)": (free.theta, free.tip, _reached(free)),
+        "Newton within the joint limits (condyle)": (bounded.theta, bounded.tip,
+                                                     bounded.converged),
+    }, title=f"IK of the paper's {name} ({len(targets)} points), simulation finger")
+    fig_no = "7" if name == "heart" else "8"
+    figure = ctx.save(fig, f"ik_{name}.png",
+                      f"IK of the {name} (Fig. {fig_no}): desired against achieved path (top), "
+                      "each point's fingertip error (middle; log scale for the root finder) and "
+                      "the joint angles along the path (bottom), for the paper's point-cloud "
+                      "look-up, the paper's root finding with the limits ignored, and condyle's "
+                      "root finding within the joint limits; red crosses: not reached.")
+    n = len(targets)
+    outside = int(np.count_nonzero(bounded.outside_limits))
+    solved = bounded.residual[bounded.converged]
+    exact_free = int(np.count_nonzero(free.residual <= free.tol))
+    rows = (
+        Row("largest fingertip error, point-cloud IK", PUBLISHED[f"pcl_{name}"],
+            float(pcl.residual.max()), float(refined.residual.max()), unit="mm",
+            procedure="nearest of 8000 random poses / the same, refined by Newton within "
+                      "the limits and the coupling"),
+        Row("largest fingertip error, root-finding IK", PUBLISHED["analytic_ik"],
+            float(free.residual.max()), float(solved.max()) if solved.size else None,
+            unit="mm", procedure="Newton, limits ignored / Newton within the limits "
+                                 "(the points it solves)"),
+        Row("points solved exactly", f"{n} points, limits not discussed", float(exact_free),
+            float(bounded.n_converged), fmt=".0f",
+            procedure="Newton, limits ignored / Newton within the limits"),
+    )
+    paragraph = (
+        f"The paper's {name}, {n} points (the paper counts {628 if name == 'heart' else 360}; "
+        "its definitions include both ends), on the simulation finger (circular joints, "
+        f"alpha = {finger.alpha:g}). The point-cloud look-up (Algorithm 3, the nearest of "
+        f"{WORKSPACE_SAMPLES} random poses drawn as in Algorithm 1) misses by up to "
+        f"{pcl.residual.max():.2f} mm, mean {pcl.residual.mean():.2f} mm, largest error on one "
+        f"axis {axis_error:.2f} mm (the paper: {PUBLISHED[f'pcl_{name}']}; it does not say "
+        "whether it plots distances or per-axis errors). The number depends on the draw: over "
+        f"{PCL_SEEDS} clouds the largest error runs from {min(spread):.2f} to "
+        f"{max(spread):.2f} mm, and a cloud drawn with the PIP-DIP coupling gives "
+        f"{coupled.residual.max():.2f} mm. Root finding (eq. (10) for theta1, then Newton on "
+        f"the coupled flexion chain) is exact to {free.residual.max():.1e} mm when the joint "
+        "limits are ignored, as the paper ignored them. Within the limits it solves "
+        f"{bounded.n_converged} of {n} points to {bounded.tol:g} mm"
+        + (f"; the other {outside} need the MCP hyperextended (theta2 < 0) and get the "
+           f"nearest pose within the limits, up to {bounded.residual.max():.2f} mm off"
+           if outside else "")
+        + ". A look-up refined by Newton is as exact as Newton"
+        + (f" (so its {refined.residual.max():.2f} mm is those {outside} points: the "
+           "uncoupled cloud comes closer to them only by breaking theta3 = alpha theta4)"
+           if outside else "")
+        + ". Times: "
+        + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in timings.items()) + "."
+    )
+    numbers = {"n_points": n, "seconds": timings,
+               "pcl": {"max_mm": pcl.residual.max(), "mean_mm": pcl.residual.mean(),
+                       "max_axis_mm": axis_error, "max_over_seeds_mm": spread,
+                       "coupled_max_mm": coupled.residual.max(), "message": pcl.message},
+               "pcl_refined": {"max_mm": refined.residual.max(), "message": refined.message},
+               "newton_free": {"max_mm": free.residual.max(), "message": free.message},
+               "newton": {"converged": bounded.n_converged, "outside_limits": outside,
+                          "max_mm": bounded.residual.max(), "message": bounded.message}}
+    return Result(paragraph, rows=rows, figures=(figure,), numbers=numbers)
+
+
+def run_ik_heart(ctx):
+    """IK of the paper's heart by the point cloud and by root finding (Fig. 7)."""
+    return _run_ik(ctx, "heart")
+
+
+def run_ik_circle(ctx):
+    """IK of the paper's circle by the point cloud and by root finding (Fig. 8)."""
+    return _run_ik(ctx, "circle")
+
+
 # ---------------------------------------------------------------------- DIP fit (Fig. 10)
 def run_dip(ctx):
     """The DIP joint's circle and ellipse fits to the OptiTrack recording."""
@@ -186,11 +325,41 @@ def run_dip(ctx):
     return Result(paragraph, rows=rows, figures=(figure,), numbers=exp.to_dict())
 
 
+# ---------------------------------------------------------------------- animation
+def run_animation(ctx):
+    """The elliptic finger drawing the paper's heart, as a GIF."""
+    from ..plot import animate_finger
+
+    finger = Finger.paper_elliptic()
+    targets, theta, reached = solve_trajectory(finger, "heart", "newton")
+    path = animate_finger(finger, theta, ctx.out_dir / "heart.gif", targets=targets,
+                          reached=reached, max_frames=ANIMATION_FRAMES, dpi=ANIMATION_DPI,
+                          title="elliptic finger, heart")
+    caption = ("The paper's elliptic finger following the heart (Newton IK within the joint "
+               f"limits), {min(len(theta), ANIMATION_FRAMES)} frames of the {len(theta)} "
+               "points: bones, ellipses, desired path and the fingertip's trace.")
+    paragraph = (
+        f"The heart again, on the elliptic finger this time: root finding solves "
+        f"{int(reached.sum())} of {len(reached)} points within the joint limits. "
+        "`condyle animate --trajectory heart -o heart.gif` makes the same picture for any "
+        "finger, trajectory and IK method."
+    )
+    return Result(paragraph, figures=((path, caption),),
+                  numbers={"frames": min(len(theta), ANIMATION_FRAMES),
+                           "reached": int(reached.sum()), "points": len(reached)})
+
+
 EXPERIMENTS = (
     Experiment("model", "The elliptic joint and the finger (Figs. 2-4)", run_model,
                label="model"),
     Experiment("workspace", "The fingertip workspace (Fig. 6)", run_workspace,
                label="workspace"),
+    Experiment("ik_heart", "Inverse kinematics of the heart (Fig. 7)", run_ik_heart,
+               label="IK heart (Fig. 7)"),
+    Experiment("ik_circle", "Inverse kinematics of the circle (Fig. 8)", run_ik_circle,
+               label="IK circle (Fig. 8)"),
     Experiment("dip", "The DIP joint fitted by a circle and an ellipse (Fig. 10)", run_dip,
                needs=("Data1.mat",), label="DIP fit (Fig. 10)"),
+    Experiment("animation", "The finger drawing the heart (animation)", run_animation,
+               label="animation"),
 )
