@@ -1,0 +1,280 @@
+"""Optimisation IK over a whole trajectory (the paper's eq. (15)).
+
+For the points f_1..f_n of a trajectory, all four angles of every point are
+unknowns, and one sparse least-squares problem is solved for all of them::
+
+    min  sum_i |f_i - FK(theta_i)|^2                      (mm^2)
+       + smooth * sum_i |theta_i - theta_{i-1}|^2          (rad^2)
+       + r * sum_i (theta3_i - alpha * theta4_i)^2         (rad^2)
+
+subject to the joint limits (bounds). The paper writes the coupling term as
+``theta4 - alpha * theta3``; MODEL.md's coupling is ``theta3 = alpha *
+theta4``, which this module uses. With ``r = 0`` the coupling is relaxed and
+the flexion chain is redundant (four unknowns for three coordinates): the
+smoothness term then picks the smooth joint path. The Jacobian is sparse
+(each point's fingertip block, and the smoothness rows that tie neighbours),
+and its normal matrix is block-tridiagonal (4 x 4 blocks): a bounded
+Levenberg-Marquardt solve with a banded Cholesky factorisation
+(:func:`scipy.linalg.solveh_banded`) takes O(n) per iteration and converges
+in a few iterations even with the coupling relaxed, where the problem is
+badly conditioned (scipy's ``least_squares`` with its iterative ``lsmr``
+trust-region solver needed hundreds of evaluations there). Bounds are held
+with an active set: an angle at a limit whose gradient points out of the box
+stays there. The start is the Newton solution (clipped into the limits).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import LinAlgError, solveh_banded
+
+from .. import _kernels
+from .._validation import CondyleError, as_angles, as_points, as_positive
+from . import newton
+from ._result import IKResult
+
+__all__ = ["DEFAULT_R", "DEFAULT_SMOOTH", "OPTIMIZE_TOL", "solve_optimize"]
+
+#: Default weight of the soft coupling term (mm^2 per rad^2).
+DEFAULT_R = 1.0
+#: Default weight of the smoothness term (mm^2 per rad^2; the paper's is 1).
+DEFAULT_SMOOTH = 1.0
+#: Default residual tolerance of ``converged`` for this method, mm: the smoothness term
+#: trades a little fingertip error for smooth paths, so exact zeros are not expected.
+OPTIMIZE_TOL = 1e-3
+#: Bound on the iterations of the least-squares solve.
+MAX_ITER = 100
+#: Stop when an accepted step lowers the cost by less than this fraction.
+FTOL = 1e-12
+#: Stop when the largest step is below this, rad.
+XTOL = 1e-12
+#: Levenberg-Marquardt damping (relative to the normal matrix's diagonal): start and limits.
+LAM_INIT = 1e-6
+LAM_MAX = 1e12
+#: Half bandwidth of the normal matrix: neighbours' angles are 4 columns apart.
+_BAND = 4
+
+
+def _problem(p, targets, alpha, r, smooth, theta_prev):
+    """Residual and sparse Jacobian functions of eq. (15) for one trajectory ``(n, 3)``."""
+    n = targets.shape[0]
+    ws, wr = np.sqrt(smooth), np.sqrt(r)
+    n_smooth = n - 1 + (theta_prev is not None)
+    # Fixed sparsity: fingertip blocks, then smoothness rows, then coupling rows.
+    rows_tip = np.repeat(np.arange(3 * n).reshape(n, 3), 4, axis=1).ravel()
+    cols_tip = np.tile(np.arange(4 * n).reshape(n, 1, 4), (1, 3, 1)).ravel()
+    first = 0 if theta_prev is not None else 1
+    pts = np.arange(first, n)
+    base = 3 * n + 4 * np.arange(pts.size)
+    rows_s = np.concatenate([base[:, None] + np.arange(4), base[:, None] + np.arange(4)], axis=1)
+    cols_s = np.concatenate([4 * pts[:, None] + np.arange(4),
+                             4 * (pts[:, None] - 1) + np.arange(4)], axis=1)
+    vals_s = np.concatenate([np.full((pts.size, 4), ws), np.full((pts.size, 4), -ws)], axis=1)
+    keep = cols_s >= 0  # the first point's link to theta_prev has no column
+    rows_s, cols_s, vals_s = rows_s[keep], cols_s[keep], vals_s[keep]
+    row0 = 3 * n + 4 * n_smooth
+    rows_c = np.repeat(row0 + np.arange(n), 2)
+    cols_c = (4 * np.arange(n)[:, None] + np.array([2, 3])).ravel()
+    vals_c = np.tile([wr, -alpha * wr], n)
+    shape = (row0 + n, 4 * n)
+    rows = np.concatenate([rows_tip, rows_s, rows_c])
+    cols = np.concatenate([cols_tip, cols_s, cols_c])
+
+    def fun(x):
+        theta = x.reshape(n, 4)
+        tip = _kernels.fingertip(p, theta)
+        diff = np.diff(theta, axis=0)
+        if theta_prev is not None:
+            diff = np.vstack([theta[:1] - theta_prev, diff])
+        return np.concatenate([(tip - targets).ravel(), ws * diff.ravel(),
+                               wr * (theta[:, 2] - alpha * theta[:, 3])])
+
+    def jac(x):
+        _, j = _kernels.fingertip_and_jacobian(p, x.reshape(n, 4))
+        vals = np.concatenate([j.ravel(), vals_s, vals_c])
+        return sp.csr_matrix((vals, (rows, cols)), shape=shape)
+
+    def correct(x):
+        # Second-order correction: the minimum-norm Gauss-Newton step of each
+        # point's fingertip error alone, which brings a step that left the
+        # curved set of exact poses back to it.
+        tip, j = _kernels.fingertip_and_jacobian(p, x.reshape(n, 4))
+        jt = np.swapaxes(j, -1, -2)
+        jjt = j @ jt
+        ok = np.linalg.det(jjt) > 1e-12
+        y = np.zeros((n, 3, 1))
+        y[ok] = np.linalg.solve(jjt[ok], (tip - targets)[ok][..., None])
+        return x - (jt @ y)[..., 0].ravel()
+
+    return fun, jac, correct
+
+
+def _banded(A, fixed):
+    """Upper banded form ``(_BAND + 1, N)`` of the symmetric sparse ``A``, held rows made unit."""
+    A = A.tocoo()
+    upper = (A.col >= A.row) & (A.col - A.row <= _BAND)
+    i, j, v = A.row[upper], A.col[upper], A.data[upper]
+    v = np.where(fixed[i] | fixed[j], 0.0, v)
+    ab = np.zeros((_BAND + 1, A.shape[0]))
+    np.add.at(ab, (_BAND + i - j, j), v)
+    ab[_BAND, fixed] = 1.0
+    return ab
+
+
+def _bounded_lm(fun, jac, correct, x, lb, ub, max_iter):
+    """Bounded Levenberg-Marquardt with banded normal equations.
+
+    Each trial step is also tried with :func:`_problem`'s second-order
+    correction, and the better of the two is kept: with a relaxed coupling
+    the minimum lies along a curved valley of exact poses that plain steps
+    can follow only slowly.
+
+    Returns ``(x, iterations, status)``, status one of ``"ftol"``, ``"xtol"``,
+    ``"gtol"`` (converged) or ``"max_iter"``.
+    """
+    F = fun(x)
+    cost = F @ F
+    J = jac(x)
+    lam = LAM_INIT
+    for it in range(1, max_iter + 1):
+        grad = J.T @ F  # the cost's half-gradient
+        fixed = ((x <= lb) & (grad > 0.0)) | ((x >= ub) & (grad < 0.0))
+        if not np.any(grad[~fixed]):
+            return x, it, "gtol"
+        A = (J.T @ J).tocsr()
+        diag = A.diagonal()
+        while lam <= LAM_MAX:
+            ab = _banded(A, fixed)
+            ab[_BAND, ~fixed] += lam * np.maximum(diag[~fixed], 1e-12)
+            rhs = np.where(fixed, 0.0, -grad)
+            try:
+                step = solveh_banded(ab, rhs)
+            except LinAlgError:  # pragma: no cover - damping makes it positive definite
+                lam *= 10.0
+                continue
+            x_new = np.clip(x + step, lb, ub)
+            F_new = fun(x_new)
+            cost_new = F_new @ F_new
+            x_soc = np.clip(correct(x_new), lb, ub)
+            F_soc = fun(x_soc)
+            cost_soc = F_soc @ F_soc
+            if cost_soc < cost_new:
+                x_new, F_new, cost_new = x_soc, F_soc, cost_soc
+            if cost_new < cost:
+                break
+            lam *= 10.0
+        else:
+            return x, it, "xtol"
+        moved = np.abs(x_new - x).max()
+        decrease = cost - cost_new
+        x, F, cost = x_new, F_new, cost_new
+        lam = max(lam * 0.1, 1e-15)
+        if decrease <= FTOL * cost_new:
+            return x, it, "ftol"
+        if moved < XTOL:
+            return x, it, "xtol"
+        J = jac(x)
+    return x, max_iter, "max_iter"
+
+
+def solve_optimize(finger, targets, *, r=DEFAULT_R, smooth=DEFAULT_SMOOTH, theta0=None,
+                   theta_prev="start", alpha=None, limits=None, tol=OPTIMIZE_TOL,
+                   max_iter=MAX_ITER):
+    """Inverse kinematics of a trajectory by constrained optimisation (paper eq. (15)).
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger.
+    targets : array_like, shape (n, 3) or (..., n, 3)
+        Trajectory points in order, mm; leading axes are separate
+        trajectories, solved one after another. A single point ``(3,)`` is a
+        trajectory of one.
+    r : float
+        Weight of the soft coupling ``(theta3 - alpha * theta4)^2``, mm^2 per
+        rad^2; 0 relaxes the coupling (four unknowns per point).
+    smooth : float
+        Weight of ``|theta_i - theta_{i-1}|^2``, the change from the previous
+        point, mm^2 per rad^2 (the paper's weight is 1).
+    theta0 : array_like, shape (..., n, 4), optional
+        Start, rad (default: the Newton solution, clipped into the limits).
+    theta_prev : array_like, shape (4,), "start" or None
+        The pose before the first point, rad, whose change to the first
+        point is penalised like the others. The default ``"start"`` uses the
+        start's first pose, which anchors the trajectory: without it a
+        relaxed coupling (``r = 0``) leaves a self-motion of the whole path
+        that costs nothing. None drops the term.
+    alpha, limits : optional
+        Override the finger's coupling ratio and joint limits (the bounds).
+    tol : float
+        Residual tolerance of ``converged``, mm.
+    max_iter : int
+        Bound on the solver's iterations per trajectory.
+
+    Returns
+    -------
+    IKResult
+        ``iterations`` is the solver's iteration count for each point's
+        trajectory; ``reachable`` is None (not checked); the message ends
+        with how the solves stopped.
+
+    Examples
+    --------
+    >>> import condyle
+    >>> finger = condyle.Finger.paper()
+    >>> res = solve_optimize(finger, condyle.trajectories.line(n=21), r=0.0)
+    >>> res.success, bool(res.residual.max() < 1e-3)
+    (True, True)
+    >>> bool(np.abs(np.diff(res.theta, 2, axis=0)).max() < 1e-2)   # smooth joint paths
+    True
+    """
+    finger = newton._resolve(finger, alpha, limits)
+    targets = as_points(targets, "targets")
+    r = as_positive(r, "r", allow_zero=True)
+    smooth = as_positive(smooth, "smooth", allow_zero=True)
+    tol = as_positive(tol, "tol")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
+        raise CondyleError(f"Expected `max_iter` to be a positive integer, got {max_iter!r}.")
+    paths = targets[None] if targets.ndim == 1 else targets
+    batch = paths.shape[:-2]
+    paths = paths.reshape(-1, *paths.shape[-2:])
+    n = paths.shape[1]
+    lim = finger.limits
+    if theta0 is None:
+        start = finger.clip(newton.solve_newton(finger, paths).theta)
+    else:
+        start = as_angles(theta0, "theta0")
+        if start.shape[:-1] != targets.shape[:-1]:
+            raise CondyleError(f"Expected `theta0` to have shape {(*targets.shape[:-1], 4)}, "
+                               f"got {start.shape}.")
+        start = finger.clip(start.reshape(-1, n, 4))
+    anchor = isinstance(theta_prev, str) and theta_prev == "start"
+    if theta_prev is not None and not anchor:
+        theta_prev = as_angles(theta_prev, "theta_prev")
+        if theta_prev.shape != (4,):
+            raise CondyleError(f"Expected `theta_prev` to have shape (4,), got {theta_prev.shape}.")
+    p = finger.to_paper()
+    lb = np.tile(lim[:, 0], n)
+    ub = np.tile(lim[:, 1], n)
+    out = np.empty_like(start)
+    iters = np.zeros(paths.shape[0], dtype=np.int64)
+    statuses = []
+    for k in range(paths.shape[0]):  # separate trajectories, not a hot path
+        prev = start[k, 0] if anchor else theta_prev
+        fun, jac, correct = _problem(p, paths[k], finger.alpha, r, smooth, prev)
+        x, iters[k], status = _bounded_lm(fun, jac, correct, start[k].ravel(), lb, ub,
+                                          int(max_iter))
+        out[k] = x.reshape(n, 4)
+        statuses.append(status)
+    shape = targets.shape[:-1]
+    theta = out.reshape(*shape, 4)
+    iterations = np.broadcast_to(iters.reshape(*batch, 1), (*batch, n)).reshape(shape)
+    res = IKResult.build(finger, theta, targets, limits=lim, method="optimize", tol=tol,
+                         iterations=iterations)
+    bound = statuses.count("max_iter")
+    note = (f" Solver: {len(statuses) - bound} of {len(statuses)} trajectories converged"
+            + (f", {bound} stopped at max_iter={max_iter}" if bound else "") + ".")
+    return IKResult(res.theta, res.tip, res.target, res.residual, res.converged,
+                    res.within_limits, None, res.iterations, "optimize", res.tol,
+                    res.message + note)

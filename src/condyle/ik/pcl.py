@@ -1,0 +1,274 @@
+"""Point-cloud IK: the nearest workspace sample (the paper's "PCL", Algorithm 3).
+
+The paper samples about 8000 random poses within the limits (Algorithm 1),
+keeps their fingertips, and answers a target with the pose of the nearest
+fingertip, by brute force. Here the cloud comes from
+:func:`condyle.workspace.sample_workspace` (coupled by default, so that every
+answer obeys theta3 = alpha * theta4), is indexed with scipy's
+:class:`~scipy.spatial.cKDTree`, and can be saved and loaded. With
+``refine=True`` each look-up is the start of the Newton step of
+:mod:`condyle.ik.newton` (theta1 free, the limits respected), and a target
+that start does not solve gets the full Newton solve, so a refined look-up is
+as exact and as honest as ``method="newton"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .._validation import CondyleError, DataFileError, as_points, as_positive
+from ..tables import atomic_write
+from ..workspace import PAPER_N_SAMPLES, Workspace, sample_workspace
+from . import newton
+from ._result import IKResult
+
+__all__ = ["DEFAULT_SEED", "PointCloud", "solve_pcl"]
+
+#: The default random seed of a cloud built on the fly, so that look-ups are repeatable.
+DEFAULT_SEED = 0
+_FORMAT = "condyle-pointcloud-1"
+
+
+@dataclass(frozen=True, eq=False)
+class PointCloud:
+    """A workspace sample indexed for nearest-fingertip look-ups.
+
+    Parameters
+    ----------
+    workspace : Workspace
+        Angles ``(n, 4)`` rad and fingertips ``(n, 3)`` mm.
+    parameters : array_like, shape (12,)
+        The finger's paper 12-vector (mm) the cloud was sampled from.
+    alpha : float
+        The finger's coupling ratio.
+    limits : array_like, shape (4, 2)
+        The finger's joint limits, rad.
+
+    Examples
+    --------
+    >>> import condyle
+    >>> cloud = PointCloud.build(condyle.Finger.paper(), 2000, seed=1)
+    >>> len(cloud), cloud.coupled
+    (2000, True)
+    >>> theta, dist, index = cloud.query([[0.0, 40.0, 70.0]])
+    >>> bool(dist[0] < 5.0)
+    True
+    """
+
+    workspace: Workspace
+    parameters: np.ndarray
+    alpha: float
+    limits: np.ndarray
+
+    def __post_init__(self):
+        if not isinstance(self.workspace, Workspace):
+            raise CondyleError(
+                f"Expected `workspace` to be a Workspace, got {type(self.workspace).__name__}."
+            )
+        if len(self.workspace) == 0:
+            raise CondyleError("Expected a point cloud with at least one sample.")
+        object.__setattr__(self, "parameters", np.asarray(self.parameters, dtype=float).copy())
+        object.__setattr__(self, "limits", np.asarray(self.limits, dtype=float).copy())
+        object.__setattr__(self, "alpha", float(self.alpha))
+        object.__setattr__(self, "_tree", cKDTree(self.workspace.tips))
+
+    @classmethod
+    def build(cls, finger, n_samples=PAPER_N_SAMPLES, *, seed=DEFAULT_SEED, coupled=True,
+              method="random"):
+        """Sample the finger's workspace and index it.
+
+        Parameters
+        ----------
+        finger : Finger
+            The finger (its limits bound the samples; its alpha couples them).
+        n_samples : int
+            Cloud size (the paper's: 8000).
+        seed : int or numpy.random.Generator, optional
+            Random seed (default :data:`DEFAULT_SEED`; None for a fresh one).
+        coupled : bool
+            Sample coupled poses (theta3 = alpha * theta4), as the solver
+            needs; False samples all four angles independently, as the
+            paper's Algorithm 1 did.
+        method : {"random", "grid"}
+            Passed to :func:`~condyle.workspace.sample_workspace`.
+        """
+        ws = sample_workspace(finger, n_samples, seed=seed, coupled=coupled, method=method)
+        return cls(ws, finger.to_paper(), finger.alpha, finger.limits)
+
+    def __len__(self):
+        return len(self.workspace)
+
+    @property
+    def theta(self):
+        """Sample angles ``(n, 4)`` rad."""
+        return self.workspace.theta
+
+    @property
+    def tips(self):
+        """Sample fingertips ``(n, 3)`` mm."""
+        return self.workspace.tips
+
+    @property
+    def coupled(self):
+        """Whether the samples obey theta3 = alpha * theta4."""
+        return self.workspace.coupled
+
+    def matches(self, finger):
+        """True when the cloud was sampled from this finger (parameters, alpha, limits)."""
+        return (np.array_equal(self.parameters, finger.to_paper())
+                and self.alpha == finger.alpha
+                and np.array_equal(self.limits, finger.limits))
+
+    def query(self, targets, *, workers=1):
+        """The nearest sample of each target.
+
+        Parameters
+        ----------
+        targets : array_like, shape (..., 3)
+            Fingertip targets, mm.
+        workers : int
+            Threads for the KD-tree query (-1: all cores).
+
+        Returns
+        -------
+        theta : ndarray, shape (..., 4)
+            The nearest samples' angles, rad.
+        distance : ndarray, shape (...)
+            Distance to the nearest sample's fingertip, mm.
+        index : ndarray of int, shape (...)
+            The samples' indices.
+        """
+        targets = as_points(targets, "targets")
+        dist, idx = self._tree.query(targets.reshape(-1, 3), k=1, workers=workers)
+        batch = targets.shape[:-1]
+        return (self.theta[idx].reshape(*batch, 4), dist.reshape(batch),
+                idx.reshape(batch))
+
+    # ------------------------------------------------------------------ files
+    def save(self, path):
+        """Save to ``.npz`` (exact), with the finger it was sampled from.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib, condyle
+        >>> cloud = PointCloud.build(condyle.Finger.paper(), 100, seed=2)
+        >>> path = cloud.save(pathlib.Path(tempfile.mkdtemp()) / "cloud.npz")
+        >>> back = PointCloud.load(path)
+        >>> np.array_equal(back.tips, cloud.tips), back.matches(condyle.Finger.paper())
+        (True, True)
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            raise CondyleError(f"{path}: expected a .npz file name for a point cloud.")
+        with atomic_write(path, "wb") as fh:
+            np.savez(fh, format=_FORMAT, theta=self.theta, tips=self.tips,
+                     coupled=self.coupled, parameters=self.parameters, alpha=self.alpha,
+                     limits=self.limits)
+        return path
+
+    @classmethod
+    def load(cls, path):
+        """Load a cloud saved by :meth:`save`."""
+        path = Path(path)
+        if not path.is_file():
+            raise CondyleError(f"{path}: no such file.")
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                if "format" not in npz or str(npz["format"]) != _FORMAT:
+                    raise DataFileError(path, "not a condyle point-cloud file "
+                                        "(save one with PointCloud.save)")
+                ws = Workspace(npz["theta"], npz["tips"], bool(npz["coupled"]))
+                return cls(ws, npz["parameters"], float(npz["alpha"]), npz["limits"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise DataFileError(path, f"not a condyle point-cloud file ({exc})") from None
+
+
+def solve_pcl(finger, targets, *, n_samples=PAPER_N_SAMPLES, cloud=None, refine=False,
+              seed=DEFAULT_SEED, coupled=True, alpha=None, limits=None,
+              tol=newton.DEFAULT_TOL, backend="auto", workers=1):
+    """Inverse kinematics by nearest workspace sample (paper Algorithm 3).
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger.
+    targets : array_like, shape (..., 3)
+        Fingertip targets, mm (finite).
+    n_samples : int
+        Size of the cloud built when ``cloud`` is not given (the paper's 8000).
+    cloud : PointCloud, optional
+        A prebuilt cloud of this finger (same parameters, alpha and limits).
+    refine : bool
+        Polish each look-up with the Newton step (and the full Newton solve
+        where that start fails): exact where reachable.
+    seed : int, optional
+        Seed of the cloud built on the fly.
+    coupled : bool
+        Build a coupled cloud (default); an uncoupled one answers with poses
+        that break theta3 = alpha * theta4 (refining restores the coupling).
+    alpha, limits : optional
+        Override the finger's coupling and limits (the cloud is then built
+        for the overridden finger).
+    tol : float
+        Residual tolerance of ``converged``, mm.
+    backend : {"auto", "numba", "numpy"}
+        For the refinement.
+    workers : int
+        Threads for the KD-tree query.
+
+    Returns
+    -------
+    IKResult
+        ``reachable`` is None for plain look-ups (not checked) and the Newton
+        solver's verdict with ``refine=True``; ``iterations`` counts the
+        refinement's steps.
+
+    Examples
+    --------
+    >>> import condyle
+    >>> finger = condyle.Finger.paper()
+    >>> targets = condyle.trajectories.heart()
+    >>> res = solve_pcl(finger, targets, n_samples=8000)
+    >>> bool(res.residual.max() < 3.0), res.n_converged
+    (True, 0)
+    >>> res = solve_pcl(finger, targets, n_samples=8000, refine=True)
+    >>> res.success, bool(res.residual.max() < 1e-9)
+    (True, True)
+    """
+    finger = newton._resolve(finger, alpha, limits)
+    targets = as_points(targets, "targets")
+    tol = as_positive(tol, "tol")
+    if cloud is None:
+        cloud = PointCloud.build(finger, n_samples, seed=seed, coupled=coupled)
+    elif not isinstance(cloud, PointCloud):
+        raise CondyleError(f"Expected `cloud` to be a PointCloud, got {type(cloud).__name__}.")
+    elif not cloud.matches(finger):
+        raise CondyleError("The point cloud was built for another finger (its parameters, "
+                           "alpha or limits differ); build one with PointCloud.build(finger).")
+    theta, _, _ = cloud.query(targets, workers=workers)
+    batch = targets.shape[:-1]
+    if not refine:
+        return IKResult.build(finger, theta, targets, limits=finger.limits, method="pcl",
+                              tol=tol, iterations=np.zeros(batch, dtype=np.int64))
+    use_numba = newton._use_numba(backend)
+    p = finger.to_paper()
+    flat = np.ascontiguousarray(targets.reshape(-1, 3))
+    start = np.ascontiguousarray(theta.reshape(-1, 4)[:, :3])
+    box = finger.coupled_limits
+    th3, err, iters = newton._lm(p, finger.alpha, flat, start, box, use_numba)
+    reachable = np.ones(flat.shape[0], dtype=bool)
+    todo = np.nonzero(err > tol)[0]
+    if todo.size:
+        full = newton.solve_newton(finger, flat[todo], tol=tol, backend=backend)
+        better = full.residual < err[todo]
+        th3[todo[better]] = full.theta[better, :3]
+        iters[todo] += full.iterations
+        reachable[todo] = full.reachable
+    out = np.concatenate([th3, th3[:, 2:3] / finger.alpha], axis=1)
+    return IKResult.build(finger, out.reshape(*batch, 4), targets, limits=finger.limits,
+                          method="pcl", tol=tol, iterations=iters.reshape(batch),
+                          reachable=reachable.reshape(batch))
