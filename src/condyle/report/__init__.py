@@ -1,12 +1,15 @@
 """The paper reproduced in one call: every experiment, its figures and a report.
 
->>> from condyle.report import reproduce          # doctest: +SKIP
->>> report = reproduce("../shared/data", "condyle-report")   # doctest: +SKIP
->>> report.success, report.paths["html"]           # doctest: +SKIP
-(True, PosixPath('condyle-report/report.html'))
+::
 
-See :func:`~condyle.report.runner.reproduce`; ``condyle reproduce`` is the
-command line for it.
+    from condyle.report import reproduce
+    report = reproduce("../shared/data", "condyle-report")
+    report.success, report.message, report.paths["html"]
+
+:func:`~condyle.report.runner.reproduce` runs the experiments of
+:data:`~condyle.report.paper.EXPERIMENTS` in the paper's order, each in its
+own ``try``, and writes ``report.md``, ``report.html`` (self-contained),
+``results.json`` and the figures; ``condyle reproduce`` is its command line.
 """
 
 from .paper import EXPERIMENTS, PUBLISHED
