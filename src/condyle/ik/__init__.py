@@ -83,3 +83,11 @@ def solve(finger, targets, method="newton", **options):
 
         return solve_optimize(finger, targets, **options)
     raise CondyleError(f"Expected `method` to be one of {METHODS}, got {method!r}.")
+
+
+# The method modules and the experiment, importable as attributes (after `solve`, which
+# the experiment uses).
+from . import experiment, optimize, pcl  # noqa: E402
+from .pcl import PointCloud  # noqa: E402
+
+__all__ += ["PointCloud", "experiment", "optimize", "pcl"]

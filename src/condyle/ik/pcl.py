@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .._validation import CondyleError, DataFileError, as_points, as_positive
 from ..tables import atomic_write
@@ -74,6 +73,8 @@ class PointCloud:
         object.__setattr__(self, "parameters", np.asarray(self.parameters, dtype=float).copy())
         object.__setattr__(self, "limits", np.asarray(self.limits, dtype=float).copy())
         object.__setattr__(self, "alpha", float(self.alpha))
+        from scipy.spatial import cKDTree  # here: importing it costs 0.2 s
+
         object.__setattr__(self, "_tree", cKDTree(self.workspace.tips))
 
     @classmethod
