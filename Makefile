@@ -29,6 +29,8 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/fk.py
 	$(BIN)/python benchmarks/ik.py
+	$(BIN)/python benchmarks/fit_planar.py
+	$(BIN)/python benchmarks/io_read.py
 
 clean:
 	rm -rf $(VENV) $(OUT) build src/*.egg-info
