@@ -1,23 +1,14 @@
 """Fits of joint models to recorded motion.
 
 Planar joint fits (:mod:`condyle.fit.planar`): circles and ellipses through a
-joint's trajectory with the paper's error measure; best-fit planes
-(:mod:`condyle.fit.plane`); k-fold cross-validation (:mod:`condyle.fit.crossval`).
+joint's trajectory; the paper's error measure and the ellipse geometry
+(:mod:`condyle.fit.measure`); best-fit planes (:mod:`condyle.fit.plane`); k-fold
+cross-validation (:mod:`condyle.fit.crossval`).
 """
 
 from .crossval import CrossValidation, ModelComparison, compare_models, cross_validate, kfold
-from .planar import (
-    METHODS,
-    PAPER_SOLVERS,
-    CircleFit,
-    EllipseFit,
-    ellipse_distance,
-    ellipse_points,
-    fit_circle,
-    fit_ellipse,
-    paper_errors,
-    paper_mse,
-)
+from .measure import ellipse_distance, ellipse_points, paper_errors, paper_mse
+from .planar import METHODS, PAPER_SOLVERS, CircleFit, EllipseFit, fit_circle, fit_ellipse
 from .plane import Plane, fit_plane, project_to_plane
 
 __all__ = [

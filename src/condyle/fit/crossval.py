@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import CondyleError
-from .planar import SCORES, _check_xy, fit_circle, fit_ellipse
+from .measure import _check_xy
+from .planar import SCORES, fit_circle, fit_ellipse
 
 __all__ = [
     "DEFAULT_K",
