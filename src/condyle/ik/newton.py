@@ -42,9 +42,11 @@ __all__ = ["DEFAULT_TOL", "EXTENDED_LIMITS", "solve_newton", "theta1_from_target
 
 #: Default residual tolerance of ``converged``, mm (the solver itself goes to ~1e-11 mm).
 DEFAULT_TOL = 1e-6
-#: Limits ``(3, 2)`` rad of (theta1, theta2, theta3) for the reachability check: theta1
-#: on the branch of eq. (10) that points the finger forward, the flexion angles anywhere.
-EXTENDED_LIMITS = np.array([[-0.5 * np.pi, 0.5 * np.pi], [-np.pi, np.pi], [-np.pi, np.pi]])
+#: Limits ``(3, 2)`` rad of (theta1, theta2, theta3) for the reachability check: every
+#: movement within a right angle either way of the straight finger (theta1 on the branch
+#: of eq. (10) that points the finger forward). Wider than any joint's range, narrow
+#: enough that a point behind the palm or the back of the hand stays out of reach.
+EXTENDED_LIMITS = np.full((3, 2), [-0.5 * np.pi, 0.5 * np.pi])
 #: Samples of theta3 on [0, pi] from which the start table is made.
 TABLE_FINE = 8193
 #: Entries of the start table (uniform in sqrt(d_max - d)).

@@ -1,0 +1,213 @@
+"""Newton IK: round trips, limits, reachability, back ends and errors."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import condyle
+from condyle import CondyleError, Finger
+from condyle.ik import EXTENDED_LIMITS, newton, solve, solve_newton, theta1_from_target
+from condyle.ik import _kernel as kern
+from condyle.workspace import sample_workspace
+
+EXACT = 1e-9  # mm
+
+
+def random_finger(rng):
+    """A finger with plausible but random semi-axes, lengths and coupling."""
+    p = [rng.uniform(1.5, 6), rng.uniform(1.5, 6), rng.uniform(4, 12), rng.uniform(3, 10),
+         rng.uniform(1.5, 6), rng.uniform(1.5, 6), rng.uniform(1.5, 6), rng.uniform(1.5, 6),
+         90.0, rng.uniform(30, 50), rng.uniform(20, 35), rng.uniform(15, 28)]
+    return Finger.from_paper(p, alpha=rng.uniform(1.2, 8.0))
+
+
+def fingers():
+    rng = np.random.default_rng(2024)
+    return [Finger.paper(), Finger.paper_elliptic()] + [random_finger(rng) for _ in range(8)]
+
+
+@pytest.mark.parametrize("finger", fingers(), ids=lambda f: repr(f)[:40])
+def test_round_trip_every_target_exact(finger):
+    ws = sample_workspace(finger, 20000, seed=7, coupled=True)
+    res = solve_newton(finger, ws.tips)
+    assert res.success, res.message
+    assert res.residual.max() < EXACT
+    assert np.all(res.within_limits) and np.all(res.reachable)
+    np.testing.assert_allclose(res.theta[:, 3], res.theta[:, 2] / finger.alpha, rtol=1e-15)
+    np.testing.assert_allclose(res.tip, finger.fk(res.theta), atol=0)
+    assert res.iterations.max() <= 10 * kern.LM_MAX_ITER
+
+
+def test_paper_finger_recovers_the_angles():
+    # On the circular finger the in-limit coupled solution is unique: the angles come back.
+    finger = Finger.paper()
+    ws = sample_workspace(finger, 5000, seed=3, coupled=True)
+    res = solve_newton(finger, ws.tips)
+    np.testing.assert_allclose(res.theta, ws.theta, atol=1e-7)
+
+
+def test_reference_pose_and_batch_shape():
+    finger = Finger.paper()
+    theta = finger.couple(np.radians([[10, -5], [0, 30]]), np.radians([[20, 40], [60, 5]]),
+                          np.radians([[35, 70], [14, 80]]))
+    res = solve(finger, finger.fk(theta))
+    assert res.theta.shape == (2, 2, 4) and res.residual.shape == (2, 2)
+    np.testing.assert_allclose(res.theta, theta, atol=1e-9)
+    single = solve(finger, finger.fk(theta[1, 0]))
+    assert single.theta.shape == (4,) and single.converged.shape == ()
+    np.testing.assert_allclose(single.theta, res.theta[1, 0], atol=1e-12)
+
+
+def test_batch_equals_single_targets(finger):
+    ws = sample_workspace(finger, 30, seed=11, coupled=True)
+    batch = solve_newton(finger, ws.tips)
+    for k in range(0, 30, 7):
+        one = solve_newton(finger, ws.tips[k])
+        np.testing.assert_allclose(one.theta, batch.theta[k], atol=1e-12)
+
+
+@pytest.mark.skipif(not kern.HAVE_NUMBA, reason="numba not installed")
+def test_numpy_and_numba_back_ends_agree(finger):
+    ws = sample_workspace(finger, 3000, seed=5, coupled=True)
+    targets = np.vstack([ws.tips, condyle.trajectories.circle(), [[0.0, 0.0, 150.0]]])
+    a = solve_newton(finger, targets, backend="numba")
+    b = solve_newton(finger, targets, backend="numpy")
+    np.testing.assert_array_equal(a.converged, b.converged)
+    np.testing.assert_array_equal(a.reachable, b.reachable)
+    np.testing.assert_allclose(a.theta, b.theta, atol=1e-8)
+    np.testing.assert_allclose(a.residual, b.residual, atol=1e-8)
+
+
+@settings(max_examples=60)
+@given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.booleans())
+def test_property_in_limit_poses_are_solved(u1, u2, u3, elliptic):
+    finger = Finger.paper_elliptic() if elliptic else Finger.paper()
+    box = finger.coupled_limits
+    t = box[:, 0] + np.array([u1, u2, u3]) * (box[:, 1] - box[:, 0])
+    target = finger.fk(finger.couple(*t))
+    res = solve_newton(finger, target)
+    assert bool(res.converged) and res.residual < EXACT
+
+
+def test_theta1_from_target_is_eq_10(finger):
+    ws = sample_workspace(finger, 2000, seed=1, coupled=True)
+    t1, Z = theta1_from_target(finger, ws.tips)
+    # Where the target lies outside the Ad/Ab evolute the root is unique: it is theta1.
+    x, z = ws.tips[:, 0], ws.tips[:, 2]
+    a, c = finger.abduction.across, finger.abduction.along
+    e = abs(a * a - c * c)  # the evolute (an astroid) has cusps at x = e / a, z = e / c
+    outside = (e == 0) | ((np.abs(x) * a / max(e, 1e-300)) ** (2 / 3)
+                          + (np.abs(z) * c / max(e, 1e-300)) ** (2 / 3) > 1.05)
+    np.testing.assert_allclose(t1[outside], ws.theta[outside, 0], atol=1e-10)
+    # Z is the tip's coordinate along frame 1's z: the planar chain's.
+    _, Zp, _, _ = condyle._kernels.planar_tip(finger.to_paper(), *ws.theta[:, 1:].T)
+    np.testing.assert_allclose(Z[outside], Zp[outside], atol=1e-9)
+
+
+def test_targets_inside_the_evolute_try_the_other_roots():
+    # Elliptic Ad/Ab: near the MCP several normals pass through the target, and the first
+    # root found need not be the pose's; the solver tries the others.
+    finger = Finger.paper_elliptic()
+    theta = finger.couple(0.6195, 0.2182, 0.9657)
+    target = finger.fk(theta)
+    roots = newton._all_roots(finger.to_paper(), target[None])
+    assert np.count_nonzero(np.isfinite(roots)) == 3
+    t1, _ = theta1_from_target(finger, target)
+    assert abs(t1 - theta[0]) > 0.1
+    res = solve_newton(finger, target)
+    assert bool(res.converged) and res.residual < EXACT
+
+
+def test_far_target_is_flagged_not_solved(finger):
+    res = solve_newton(finger, [[0.0, 0.0, 200.0], [0.0, 500.0, 0.0]])
+    assert not res.converged.any() and not res.reachable.any()
+    assert np.all(res.within_limits)
+    # The nearest pose within the limits of a point straight ahead is the straight finger.
+    np.testing.assert_allclose(res.residual[0], 200.0 - finger.length, atol=1e-6)
+    assert "0 of 2 targets converged" in res.message and "2 out of reach" in res.message
+
+
+def test_behind_the_palm_is_flagged():
+    finger = Finger.paper()
+    res = solve_newton(finger, [[0.0, -40.0, -30.0], [0.0, 0.0, -60.0]])
+    assert not res.converged.any() and not res.reachable.any()
+    assert np.all(res.residual > 30.0) and np.all(res.within_limits)
+
+
+def test_nearest_in_limit_pose_beats_every_sample():
+    # For targets out of reach within the limits, the returned pose is no farther from the
+    # target than any of many random in-limit coupled poses.
+    finger = Finger.paper()
+    targets = np.array([[0.0, 40.0, 60.0], [0.0, 0.0, 150.0], [0.0, 45.0, 40.0],
+                        [0.0, -40.0, -30.0], [70.0, 20.0, 20.0]])
+    res = solve_newton(finger, targets)
+    assert not res.converged.any()
+    ws = sample_workspace(finger, 200000, seed=0, coupled=True)
+    nearest = np.min(np.linalg.norm(ws.tips[None] - targets[:, None], axis=-1), axis=1)
+    assert np.all(res.residual <= nearest + 1e-9)
+
+
+def test_hyperextension_is_reachable_only_outside_the_limits():
+    finger = Finger.paper()
+    target = [0.0, 40.0, 60.0]
+    res = solve_newton(finger, target)
+    assert not res.converged and res.reachable and res.within_limits
+    assert res.outside_limits
+    free = solve_newton(finger, target, respect_limits=False)
+    assert free.residual < EXACT and not free.within_limits and not free.converged
+    assert free.theta[1] < 0  # a hyperextended MCP
+    assert np.all(np.abs(free.theta[:3]) <= EXTENDED_LIMITS[:, 1])
+
+
+def test_wider_limits_and_alpha_override():
+    finger = Finger.paper()
+    circle = condyle.trajectories.circle()
+    assert solve(finger, circle).n_converged == 258
+    limits = np.array(finger.limits)
+    limits[1, 0] = np.radians(-20.0)
+    assert solve(finger, circle, limits=limits).success
+    other = finger.replace(alpha=1.5)
+    theta = other.couple(0.1, 0.5, 0.8)
+    res = solve(finger, other.fk(theta), alpha=1.5)
+    np.testing.assert_allclose(res.theta, theta, atol=1e-9)
+
+
+def test_limits_are_respected_and_tol_reported():
+    finger = Finger.paper()
+    res = solve(finger, condyle.trajectories.circle(), tol=1e-3)
+    lo, hi = finger.limits[:, 0], finger.limits[:, 1]
+    assert np.all(res.theta >= lo) and np.all(res.theta <= hi)
+    assert res.tol == 1e-3
+    assert np.all(res.converged == (res.residual <= 1e-3))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"targets": [[0.0, np.nan, 50.0]]}, r"Expected `targets` to be finite, got nan"),
+        ({"targets": [np.inf, 0.0, 50.0]}, r"Expected `targets` to be finite"),
+        ({"targets": [0.0, 50.0]}, r"Expected `targets` to have shape \(\.\.\., 3\), got \(2,\)"),
+        ({"targets": "abc"}, r"Expected `targets` to be numeric"),
+        ({"tol": 0.0}, r"Expected `tol` to be finite and positive"),
+        ({"alpha": -1.0}, r"Expected `alpha` to be finite and positive"),
+        ({"limits": np.zeros((3, 2))}, r"Expected `limits` to have shape \(4, 2\)"),
+        ({"backend": "gpu"}, r"Expected `backend` to be one of"),
+        ({"method": "magic"}, r"Expected `method` to be one of \('newton', 'pcl', 'optimize'\)"),
+        ({"finger": "paper"}, r"Expected `finger` to be a Finger, got str"),
+    ],
+)
+def test_bad_input(kwargs, match):
+    args = {"finger": Finger.paper(), "targets": [[0.0, 50.0, 50.0]], **kwargs}
+    with pytest.raises(CondyleError, match=match):
+        solve(args.pop("finger"), args.pop("targets"), **args)
+
+
+def test_theta1_from_target_bad_input():
+    with pytest.raises(CondyleError, match="to be finite"):
+        theta1_from_target(Finger.paper(), [np.nan, 0.0, 1.0])
+
+
+def test_empty_batch():
+    res = solve(Finger.paper(), np.zeros((0, 3)))
+    assert res.theta.shape == (0, 4) and res.success and res.message == "newton: no targets."
