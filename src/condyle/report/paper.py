@@ -167,30 +167,26 @@ def solve_trajectory(finger, name, method="newton"):
 
 
 def _run_ik(ctx, name):
-    from .. import ik, trajectories
+    from .. import ik
+    from ..ik.experiment import trajectory_ik
     from ..plot import plot_ik
 
     finger = Finger.paper()
-    targets = trajectories.trajectory(name)
-    timings = {}
-
-    def timed(key, **kw):
-        t0 = time.perf_counter()
-        res = ik.solve(finger, targets, **kw)
-        timings[key] = time.perf_counter() - t0
-        return res
-
     # The paper's cloud: Algorithm 1 draws all four angles at random, uncoupled.
-    pcl = timed("PCL", method="pcl", n_samples=WORKSPACE_SAMPLES, seed=SEED, coupled=False)
-    refined = timed("PCL refined", method="pcl", n_samples=WORKSPACE_SAMPLES, seed=SEED,
-                    refine=True)
-    free = timed("Newton, limits ignored", method="newton", respect_limits=False)
-    bounded = timed("Newton", method="newton")
-    spread = [float(ik.solve(finger, targets, method="pcl", n_samples=WORKSPACE_SAMPLES,
-                             seed=s, coupled=False).residual.max())
+    run = trajectory_ik(finger, name, methods=("pcl", "pcl_refine", "newton", "newton_free"),
+                        n_samples=WORKSPACE_SAMPLES, seed=SEED, coupled_cloud=False)
+    targets = run.targets
+    pcl, refined = run.results["pcl"], run.results["pcl_refine"]
+    bounded, free = run.results["newton"], run.results["newton_free"]
+    spread = [trajectory_ik(finger, name, methods=("pcl",), n_samples=WORKSPACE_SAMPLES,
+                            seed=s, coupled_cloud=False).max_error("pcl")
               for s in range(PCL_SEEDS)]
-    coupled = ik.solve(finger, targets, method="pcl", n_samples=WORKSPACE_SAMPLES, seed=SEED)
-    axis_error = float(np.max(np.abs(pcl.tip - targets)))
+    coupled = trajectory_ik(finger, name, methods=("pcl",), n_samples=WORKSPACE_SAMPLES,
+                            seed=SEED, coupled_cloud=True).results["pcl"]
+    axis_error = float(np.max(np.abs(run.axis_errors("pcl"))))
+    t0 = time.perf_counter()
+    ik.solve(finger, targets)
+    newton_ms = 1e3 * (time.perf_counter() - t0)
     fig = plot_ik(targets, {
         "PCL (paper): nearest of 8000 random poses": (pcl.theta, pcl.tip, None),
         "Newton, limits ignored (paper)": (free.theta, free.tip, _reached(free)),
@@ -242,10 +238,9 @@ def _run_ik(ctx, name):
         + (f" (so its {refined.residual.max():.2f} mm is those {outside} points: the "
            "uncoupled cloud comes closer to them only by breaking theta3 = alpha theta4)"
            if outside else "")
-        + ". Times: "
-        + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in timings.items()) + "."
+        + f". Newton solves the {n} points in {newton_ms:.0f} ms."
     )
-    numbers = {"n_points": n, "seconds": timings,
+    numbers = {"n_points": n, "newton_ms": newton_ms,
                "pcl": {"max_mm": pcl.residual.max(), "mean_mm": pcl.residual.mean(),
                        "max_axis_mm": axis_error, "max_over_seeds_mm": spread,
                        "coupled_max_mm": coupled.residual.max(), "message": pcl.message},
