@@ -91,8 +91,23 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, jit=lamb
         # ellipse's evolute (then the solver tries the others). The start is
         # exact on a circle, where theta1 = phi is the target's azimuth.
         sgn = where(fz >= 0.0, 1.0, -1.0)
-        phi0 = np.arctan2(sgn * fx, sgn * fz)
-        t = np.arctan2(a * a * np.sin(phi0), c * c * np.cos(phi0))
+        # Start: the normal pointing at the target, phi0 (exact on a circle),
+        # then one Newton step in phi, where g = fx cos - fz sin - h(phi) with
+        # h = (a^2 - c^2) sin cos / w the offset of the ellipse's normal line.
+        rho = np.sqrt(fx * fx + fz * fz)
+        inv = 1.0 / where(rho > 0.0, rho, 1.0)
+        s0 = where(rho > 0.0, sgn * fx * inv, 0.0)
+        c0 = where(rho > 0.0, sgn * fz * inv, 1.0)
+        e = a * a - c * c
+        w = np.sqrt(a * a * s0 * s0 + c * c * c0 * c0)
+        h = e * s0 * c0 / w
+        dh = e * ((c0 * c0 - s0 * s0) / w - e * s0 * s0 * c0 * c0 / (w * w * w))
+        den = sgn * rho + dh
+        delta = clip(h / where(np.abs(den) > ROOT_TOL, den, 1.0), -0.5, 0.5)
+        delta = where(np.abs(den) > ROOT_TOL, delta, 0.0)
+        sd = np.sin(delta)
+        cd = np.cos(delta)
+        t = np.arctan2(a * a * (s0 * cd - c0 * sd), c * c * (c0 * cd + s0 * sd))
         return root_in(a, c, fx, fz, t, 0.0 * t - HALF_PI, 0.0 * t + HALF_PI, sgn)
 
     @jit
