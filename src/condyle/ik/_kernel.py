@@ -25,12 +25,12 @@ HALF_PI = 0.5 * np.pi
 ROOT_MAX_ITER = 60
 #: |g| below this (mm: the target's distance from the Ad/Ab normal line) ends the root search.
 ROOT_TOL = 1e-12
+#: The same for the solver's start: the bounded solve then polishes theta1 with the rest.
+ROOT_TOL_START = 1e-7
 #: The root's bracket narrower than this (rad) ends the search too.
 ROOT_XTOL = 1e-15
-#: Fixed-point sweeps that refine the start for an elliptic MCP F/E joint.
-SEED_SWEEPS = 1
 #: Smallest |theta3| of a start (rad), away from the straight finger's singularity.
-SEED_MIN_FLEXION = 0.05
+SEED_MIN_FLEXION = 0.01
 #: Iteration bound of the box-constrained Levenberg-Marquardt solve.
 LM_MAX_ITER = 50
 #: Fingertip error (mm) at which a target is solved; far below any reported tolerance.
@@ -49,11 +49,12 @@ STEP_TOL = 1e-14
 REL_DECREASE = 1e-10
 
 
-def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, jit=lambda f: f):
+def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
+           jit=lambda f: f):
     """Return ``(root_in, theta1_root, seed, lm, first_solve)`` built on the primitives."""
 
     @jit
-    def root_in(a, c, fx, fz, t, lo, hi, sgn):
+    def root_in(a, c, fx, fz, t, lo, hi, sgn, tol):
         # Safeguarded Newton for g(theta1) = 0 on the bracket [lo, hi], where
         # g(lo) has the sign sgn: a Newton step that leaves the bracket is
         # replaced by bisection, so every iteration shrinks it.
@@ -65,7 +66,7 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, jit=lamb
             dz = fz - z
             g = dx * cp - dz * sp
             Z = dx * sp + dz * cp
-            active = active & (np.abs(g) > ROOT_TOL)
+            active = active & (np.abs(g) > tol)
             if not any_(active):
                 break
             low_side = g * sgn > 0.0
@@ -81,7 +82,7 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, jit=lamb
         return t, Z
 
     @jit
-    def theta1_root(a, c, fx, fz):
+    def theta1_root(a, c, fx, fz, tol):
         # Paper eq. (10), in the form of MODEL.md: with the Ad/Ab contact
         # (u, z) and normal (sin phi, cos phi), the target lies on the normal
         # line, g = (fx - u) cos phi - (fz - z) sin phi = 0, at the signed
@@ -108,35 +109,34 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, jit=lamb
         sd = np.sin(delta)
         cd = np.cos(delta)
         t = np.arctan2(a * a * (s0 * cd - c0 * sd), c * c * (c0 * cd + s0 * sd))
-        return root_in(a, c, fx, fz, t, 0.0 * t - HALF_PI, 0.0 * t + HALF_PI, sgn)
+        return root_in(a, c, fx, fz, t, 0.0 * t - HALF_PI, 0.0 * t + HALF_PI, sgn, tol)
 
     @jit
-    def seed(p, fy, Z, branch, tab, tabp):
+    def seed(p, fy, Z, branch, tab, tabp, corr, corrp):
         # A start for the flexion angles. The target's distance d and
         # direction from the MCP F/E centre, (0, -c2) in frame 1's y-z plane,
         # give theta3 from the tabulated distance d(theta3) at theta2 = 0, and
         # theta2 turns the tabulated direction onto the target's: exact up to
         # the table's interpolation when the MCP F/E joint is a circle, where
         # theta2 is a rigid rotation about the centre. d is even in theta3,
-        # so ``branch`` (+1 or -1) picks the sign of theta3. For an elliptic
-        # MCP, fixed-point sweeps about the MCP contact point C(theta2) follow,
-        # from which the tip is the rigid vector v(theta3) turned by phi2.
-        # The tables are indexed by s = sqrt(d_max - d), smooth in theta3.
+        # so ``branch`` (+1 or -1) picks the sign of theta3 (the chain is
+        # symmetric under theta -> -theta, y -> -y). The table is indexed by
+        # s = sqrt(d_max - d), smooth in theta3.
         c2 = p[2]
         w = Z + c2
         d = np.sqrt(fy * fy + w * w)
         sd = np.sqrt(np.maximum(tabp[0] - d, 0.0))
         t3 = branch * lookup(sd, tabp[1], tab[0])
         t2 = np.arctan2(fy, w) - branch * lookup(sd, tabp[1], tab[1])
-        sweeps = SEED_SWEEPS if p[3] != c2 else 0
-        for _ in range(sweeps):
-            u, z, _, _ = contact(p[3], c2, t2)
-            dy = fy - u
-            dz = w - z
-            sv = np.sqrt(np.maximum(tabp[2] - np.sqrt(dy * dy + dz * dz), 0.0))
-            t3 = branch * lookup(sv, tabp[3], tab[2])
-            phi = np.arctan2(dy, dz) - branch * lookup(sv, tabp[3], tab[3])
-            t2 = np.arctan2(p[3] * p[3] * np.sin(phi), c2 * c2 * np.cos(phi))
+        if corrp[3] > 0.0:
+            # An elliptic MCP slides as it turns: add the tabulated correction
+            # to the exact solution (a bilinear table over this start).
+            x = branch * t2 - corrp[0]
+            y = branch * t3
+            dt2 = lookup2(x, y, corrp[1], corrp[2], corr[0])
+            dt3 = lookup2(x, y, corrp[1], corrp[2], corr[1])
+            t2 = t2 + branch * dt2
+            t3 = t3 + branch * dt3
         # Keep clear of theta3 = 0, the straight finger's singularity, where
         # theta2 and theta3 move the tip the same way and a bounded solve
         # started there can stall on the bound.
@@ -253,13 +253,13 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, jit=lamb
         return t1, t2, t3, np.sqrt(cost), iters
 
     @jit
-    def first_solve(p, alpha, fx, fy, fz, lo1, hi1, lo2, hi2, lo3, hi3, tab, tabp):
+    def first_solve(p, alpha, fx, fy, fz, lo1, hi1, lo2, hi2, lo3, hi3, tab, tabp, corr, corrp):
         # theta1 from the target alone, then the flexion angles from the
         # tabulated start, then the bounded solve (theta1 stays free there:
         # its Jacobian column is normal to the flexion plane, so it moves only
         # if the root lies outside its limits or the target is out of reach).
-        t1, Z = theta1_root(p[0], p[1], fx, fz)
-        t2, t3 = seed(p, fy, Z, 1.0, tab, tabp)
+        t1, Z = theta1_root(p[0], p[1], fx, fz, ROOT_TOL_START)
+        t2, t3 = seed(p, fy, Z, 1.0, tab, tabp, corr, corrp)
         return lm(p, alpha, fx, fy, fz, t1, t2, t3, lo1, hi1, lo2, hi2, lo3, hi3)
 
     return root_in, theta1_root, seed, lm, first_solve
@@ -276,6 +276,19 @@ def _lookup_np(x, inv_dx, fp):
     return fp[i] + (k - i) * (fp[i + 1] - fp[i])
 
 
+def _lookup2_np(x, y, inv_hx, inv_hy, grid):
+    # Bilinear interpolation on the uniform grid (x, y) = (0, 0), (1/inv_hx, 1/inv_hy), ...
+    nx, ny = grid.shape
+    kx = np.clip(x * inv_hx, 0.0, nx - 1.0)
+    ky = np.clip(y * inv_hy, 0.0, ny - 1.0)
+    i = np.minimum(kx.astype(np.intp), nx - 2)
+    j = np.minimum(ky.astype(np.intp), ny - 2)
+    fx = kx - i
+    fy = ky - j
+    return ((grid[i, j] * (1.0 - fx) + grid[i + 1, j] * fx) * (1.0 - fy)
+            + (grid[i, j + 1] * (1.0 - fx) + grid[i + 1, j + 1] * fx) * fy)
+
+
 root_in_np, theta1_root_np, seed_np, lm_np, first_solve_np = _build(
     ellipse_contact_frame,
     ellipse_contact_derivative,
@@ -285,6 +298,7 @@ root_in_np, theta1_root_np, seed_np, lm_np, first_solve_np = _build(
     np.logical_not,
     np.clip,
     _lookup_np,
+    _lookup2_np,
 )
 
 HAVE_NUMBA = _kernels.HAVE_NUMBA
@@ -317,6 +331,18 @@ if HAVE_NUMBA:
         i = min(int(k), n - 2)
         return fp[i] + (k - i) * (fp[i + 1] - fp[i])
 
+    @_jit
+    def _lookup2_nb(x, y, inv_hx, inv_hy, grid):  # pragma: no cover - compiled
+        nx, ny = grid.shape
+        kx = min(max(x * inv_hx, 0.0), nx - 1.0)
+        ky = min(max(y * inv_hy, 0.0), ny - 1.0)
+        i = min(int(kx), nx - 2)
+        j = min(int(ky), ny - 2)
+        fx = kx - i
+        fy = ky - j
+        return ((grid[i, j] * (1.0 - fx) + grid[i + 1, j] * fx) * (1.0 - fy)
+                + (grid[i, j + 1] * (1.0 - fx) + grid[i + 1, j + 1] * fx) * fy)
+
     _root_in_nb, _theta1_root_nb, _seed_nb, _lm_nb, _first_solve_nb = _build(
         _jit(ellipse_contact_frame),
         _jit(ellipse_contact_derivative),
@@ -326,17 +352,18 @@ if HAVE_NUMBA:
         _not_nb,
         _clip_nb,
         _lookup_nb,
+        _lookup2_nb,
         _jit,
     )
 
     @_jit
-    def first_solve_loop(p, alpha, targets, box, tab, tabp, theta, err,
+    def first_solve_loop(p, alpha, targets, box, tab, tabp, corr, corrp, theta, err,
                          iters):  # pragma: no cover - compiled
         for i in range(targets.shape[0]):
             t1, t2, t3, e, it = _first_solve_nb(
                 p, alpha, targets[i, 0], targets[i, 1], targets[i, 2],
                 box[0, 0], box[0, 1], box[1, 0], box[1, 1], box[2, 0], box[2, 1],
-                tab, tabp,
+                tab, tabp, corr, corrp,
             )
             theta[i, 0] = t1
             theta[i, 1] = t2
@@ -361,6 +388,6 @@ if HAVE_NUMBA:
     @_jit
     def root_loop(a, c, targets, theta1, Z):  # pragma: no cover - compiled
         for i in range(targets.shape[0]):
-            t, z = _theta1_root_nb(a, c, targets[i, 0], targets[i, 2])
+            t, z = _theta1_root_nb(a, c, targets[i, 0], targets[i, 2], ROOT_TOL)
             theta1[i] = t
             Z[i] = z

@@ -10,11 +10,13 @@ made exact, bounded and batch-wise:
    that normal is the target's coordinate Z in the flexion plane.
 2. In that plane the flexion chain with the PIP-DIP coupling
    ``theta4 = theta3 / alpha`` has two unknowns for two coordinates (eq. (12)).
-   A start from a table of the chain's reach (exact for a circular MCP) is
-   polished by box-constrained Levenberg-Marquardt with the analytic
-   Jacobian (eqs. (13)-(14) with damping), theta1 included, so that a
-   target out of reach ends at a local minimum of the fingertip error
-   within the limits, which is the nearest reachable in-limit pose.
+   A start from a table of the chain's reach (exact for a circular MCP;
+   for an elliptic one, corrected by a 2-D table of exact solutions built
+   once per finger and cached) is polished by box-constrained
+   Levenberg-Marquardt with the analytic Jacobian (eqs. (13)-(14) with
+   damping), theta1 included, so that a target out of reach ends at a local
+   minimum of the fingertip error within the limits: the nearest reachable
+   in-limit pose. From these starts one or two steps reach 1e-11 mm.
 3. A target not solved from that start gets more starts: the other roots of
    eq. (10) (there are up to three when the target lies inside the Ad/Ab
    ellipse's evolute), both signs of theta3 and the middle of the limits. If
@@ -29,6 +31,9 @@ steps 1-2 is written once in :mod:`condyle.ik._kernel` and runs compiled
 """
 
 from __future__ import annotations
+
+import functools
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,10 +56,16 @@ EXTENDED_LIMITS = np.full((3, 2), [-0.5 * np.pi, 0.5 * np.pi])
 TABLE_FINE = 8193
 #: Entries of the start table (uniform in sqrt(d_max - d)).
 TABLE_SIZE = 4097
+#: Nodes of the start-correction table for an elliptic MCP: theta2 on [-pi, pi], theta3 on
+#: [0, pi].
+CORR_N2 = 257
+CORR_N3 = 129
 #: Grid on (-pi/2, pi/2) scanned for the other roots of eq. (10).
 ROOT_SCAN = 129
-#: Bisections refining each critical point of eq. (10)'s g (2^-40 of a grid step).
-CRIT_BISECT = 40
+#: Bisections refining each critical point of eq. (10)'s g (to 2^-32 of a grid step).
+CRIT_BISECT = 32
+#: Roots of eq. (10) closer than this (rad) are the same root.
+SAME_ROOT = 1e-6
 #: Most roots of eq. (10) tried per target (an ellipse has at most four normals through a
 #: point, at most three of them on the forward half).
 MAX_ROOTS = 3
@@ -63,30 +74,25 @@ _BACKENDS = ("auto", "numba", "numpy")
 
 # ---------------------------------------------------------------------- set-up
 def _seed_table(p, alpha):
-    """Tables of the flexion chain's reach at theta2 = 0, for :func:`_kernel.seed`.
+    """Table of the flexion chain's reach at theta2 = 0, for :func:`_kernel.seed`.
 
-    Returns ``tab (4, TABLE_SIZE)`` (theta3 and direction by distance from
-    the MCP F/E centre; the same from the MCP contact point) and ``tabp``
-    ``(d_max, 1/ds, v_max, 1/ds')``.
+    Returns ``tab (2, TABLE_SIZE)`` (theta3 and the tip's direction, by the
+    distance d from the MCP F/E centre, uniform in ``sqrt(d_max - d)``) and
+    ``tabp = (d_max, 1 / step)``.
     """
     t3 = np.linspace(0.0, np.pi, TABLE_FINE)
     Y, Z, _, _ = _kernels.planar_tip(p, np.zeros_like(t3), t3, t3 / alpha)
-    rows, params = [], []
-    for dist, ang in ((np.hypot(Y, Z + p[2]), np.arctan2(Y, Z + p[2])),
-                      (np.hypot(Y, Z), np.arctan2(Y, Z))):
-        # Keep the part where the reach shrinks as theta3 grows (all of it for
-        # a finger-like chain): there theta3 is a function of the distance.
-        shrinking = np.diff(dist) < 0
-        m = len(dist) if shrinking.all() else int(np.argmin(shrinking)) + 1
-        if m < 2:  # pragma: no cover - a chain whose reach grows with flexion
-            rows += [np.zeros(TABLE_SIZE), np.zeros(TABLE_SIZE)]
-            params += [dist[0], 1.0]
-            continue
-        s = np.sqrt(np.maximum(dist[0] - dist[:m], 0.0))
-        grid = np.linspace(0.0, s[-1], TABLE_SIZE)
-        rows += [np.interp(grid, s, t3[:m]), np.interp(grid, s, ang[:m])]
-        params += [dist[0], (TABLE_SIZE - 1) / s[-1]]
-    return np.ascontiguousarray(rows), np.array(params)
+    dist, ang = np.hypot(Y, Z + p[2]), np.arctan2(Y, Z + p[2])
+    # Keep the part where the reach shrinks as theta3 grows (all of it for a
+    # finger-like chain): there theta3 is a function of the distance.
+    shrinking = np.diff(dist) < 0
+    m = len(dist) if shrinking.all() else int(np.argmin(shrinking)) + 1
+    if m < 2:  # pragma: no cover - a chain whose reach grows with flexion
+        return np.zeros((2, TABLE_SIZE)), np.array([dist[0], 1.0])
+    s = np.sqrt(np.maximum(dist[0] - dist[:m], 0.0))
+    grid = np.linspace(0.0, s[-1], TABLE_SIZE)
+    tab = np.stack([np.interp(grid, s, t3[:m]), np.interp(grid, s, ang[:m])])
+    return tab, np.array([dist[0], (TABLE_SIZE - 1) / s[-1]])
 
 
 def _resolve(finger, alpha, limits):
@@ -109,16 +115,16 @@ def _use_numba(backend):
 
 
 # ---------------------------------------------------------------------- batch kernels
-def _first(p, alpha, targets, box, tab, tabp, numba):
+def _first(p, alpha, targets, box, tables, numba):
     n = targets.shape[0]
     if numba:
         theta = np.empty((n, 3))
         err = np.empty(n)
         iters = np.empty(n, dtype=np.int64)
-        kern.first_solve_loop(p, alpha, targets, box, tab, tabp, theta, err, iters)
+        kern.first_solve_loop(p, alpha, targets, box, *tables, theta, err, iters)
         return theta, err, iters
     t1, t2, t3, err, iters = kern.first_solve_np(
-        p, alpha, targets[:, 0], targets[:, 1], targets[:, 2], *box.ravel(), tab, tabp
+        p, alpha, targets[:, 0], targets[:, 1], targets[:, 2], *box.ravel(), *tables
     )
     return np.stack([t1, t2, t3], axis=-1), err, iters
 
@@ -136,6 +142,58 @@ def _lm(p, alpha, targets, start, box, numba):
         start[:, 0], start[:, 1], start[:, 2], *box.ravel(),
     )
     return np.stack([t1, t2, t3], axis=-1), err, iters
+
+
+class _Tables(NamedTuple):
+    tab: np.ndarray
+    tabp: np.ndarray
+    corr: np.ndarray
+    corrp: np.ndarray
+
+
+def _correction(p, alpha, numba):
+    """Table ``(2, CORR_N2, CORR_N3)`` of exact minus table-start flexion angles.
+
+    For an elliptic MCP the start of :func:`_kernel.seed` misses by up to a
+    tenth of a radian. Each node (theta2, theta3) of a grid of starts is
+    mapped back to the planar target that start stands for, that target is
+    solved exactly, and the difference is kept (0 where a node fails); a
+    start then gets the bilinear interpolation of it added, which leaves
+    ~1e-4 rad for the Newton steps.
+    """
+    t2 = np.linspace(-np.pi, np.pi, CORR_N2)
+    t3 = np.linspace(0.0, np.pi, CORR_N3)
+    T2, T3 = (g.ravel() for g in np.meshgrid(t2, t3, indexing="ij"))
+    Y0, Z0, _, _ = _kernels.planar_tip(p, np.zeros_like(T3), T3, T3 / alpha)
+    w0 = Z0 + p[2]
+    d, ang = np.hypot(Y0, w0), T2 + np.arctan2(Y0, w0)
+    Y, Z = d * np.sin(ang), d * np.cos(ang) - p[2]
+    # In the plane theta1 = 0, where frame 1's origin is at z = c1.
+    targets = np.ascontiguousarray(np.stack([np.zeros_like(Y), Y, Z + p[1]], axis=-1))
+    start = np.stack([np.zeros_like(T2), T2, T3], axis=-1)
+    box = np.array([[0.0, 0.0], [-2 * np.pi, 2 * np.pi], [-np.pi, 2 * np.pi]])
+    theta, err, _ = _lm(p, alpha, targets, start, box, numba)
+    ok = err <= kern.STOP_TOL * 1e3
+    corr = np.where(ok[:, None], theta[:, 1:] - start[:, 1:], 0.0)
+    corr = np.ascontiguousarray(corr.T.reshape(2, CORR_N2, CORR_N3))
+    return corr, np.array([-np.pi, (CORR_N2 - 1) / (2 * np.pi), (CORR_N3 - 1) / np.pi, 1.0])
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_tables(key):
+    p, alpha = np.array(key[:12]), key[12]
+    tab, tabp = _seed_table(p, alpha)
+    if p[3] == p[2]:  # a circular MCP: the table's start is exact
+        corr, corrp = np.zeros((2, 2, 2)), np.array([0.0, 1.0, 1.0, 0.0])
+    else:
+        # Built compiled where numba is there, whatever the back end: it only seeds.
+        corr, corrp = _correction(p, alpha, kern.HAVE_NUMBA)
+    return _Tables(tab, tabp, corr, corrp)
+
+
+def _tables(p, alpha):
+    """The start tables of a finger (cached: they cost some 50 ms to build)."""
+    return _cached_tables((*map(float, p), float(alpha)))
 
 
 def _plane_z(p, t1, fx, fz):
@@ -189,25 +247,34 @@ def _all_roots(p, targets):
     piece = idx[rows, j]
     lo, hi = ends[rows, piece], ends[rows, piece + 1]
     sgn = np.where(g[rows, piece] > 0.0, 1.0, -1.0)
-    t, _ = kern.root_in_np(p[0], p[1], fx[rows, 0], fz[rows, 0], 0.5 * (lo + hi), lo, hi, sgn)
+    t, _ = kern.root_in_np(p[0], p[1], fx[rows, 0], fz[rows, 0], 0.5 * (lo + hi), lo, hi, sgn,
+                           kern.ROOT_TOL)
     roots = np.full((n, MAX_ROOTS), np.nan)
     roots[rows, j] = t
     return roots
 
 
-def _starts(p, targets, roots, tab, tabp, box):
-    """Starts ``(n, k, 3)`` from every root and both signs of theta3, plus the box's middle."""
+def _starts(p, targets, roots, tables, box, skip=None):
+    """Starts ``(n, k, 3)``: each root with theta3 > 0, then < 0, then the box's middle.
+
+    ``skip`` ``(n,)`` is a theta1 already tried with theta3 > 0 (the first
+    stage's root): that start is left out (NaN).
+    """
     n = targets.shape[0]
-    starts = []
+    planes = []
     for j in range(roots.shape[1]):
-        t1 = roots[:, j]
-        ok = np.isfinite(t1)
-        t1 = np.where(ok, t1, 0.0)
-        Z = _plane_z(p, t1, targets[:, 0], targets[:, 2])
-        for branch in (1.0, -1.0):
-            t2, t3 = kern.seed_np(p, targets[:, 1], Z, branch, tab, tabp)
+        ok = np.isfinite(roots[:, j])
+        t1 = np.where(ok, roots[:, j], 0.0)
+        planes.append((t1, ok, _plane_z(p, t1, targets[:, 0], targets[:, 2])))
+    starts = []
+    for branch in (1.0, -1.0):
+        for t1, ok, Z in planes:
+            t2, t3 = kern.seed_np(p, targets[:, 1], Z, branch, *tables)
             start = np.stack([t1, t2, t3], axis=-1)
-            start[~ok] = np.nan
+            bad = ~ok
+            if skip is not None and branch > 0:
+                bad |= np.abs(t1 - skip) < SAME_ROOT
+            start[bad] = np.nan
             starts.append(start)
     mid = np.broadcast_to(box.mean(axis=1), (n, 3)).copy()
     first = roots[:, 0]
@@ -265,7 +332,7 @@ def theta1_from_target(finger, targets):
     finger = _resolve(finger, None, None)
     targets = as_points(targets, "targets")
     p = finger.to_paper()
-    t, Z = kern.theta1_root_np(p[0], p[1], targets[..., 0], targets[..., 2])
+    t, Z = kern.theta1_root_np(p[0], p[1], targets[..., 0], targets[..., 2], kern.ROOT_TOL)
     return np.asarray(t), np.asarray(Z)
 
 
@@ -331,19 +398,20 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
     flat = np.ascontiguousarray(targets.reshape(-1, 3))
     n = flat.shape[0]
     box = finger.coupled_limits if respect_limits else EXTENDED_LIMITS.copy()
-    tab, tabp = _seed_table(p, alpha)
+    tables = _tables(p, alpha)
 
     theta3 = np.zeros((n, 3))
     err = np.zeros(n)
     iters = np.zeros(n, dtype=np.int64)
     reachable = np.ones(n, dtype=bool)
     if n:
-        theta3, err, iters = _first(p, alpha, flat, box, tab, tabp, numba)
+        theta3, err, iters = _first(p, alpha, flat, box, tables, numba)
         todo = np.nonzero(err > tol)[0]
         if todo.size:
             sub = flat[todo]
             roots = _all_roots(p, sub)
-            starts = _starts(p, sub, roots, tab, tabp, box)
+            tried, _ = kern.theta1_root_np(p[0], p[1], sub[:, 0], sub[:, 2], kern.ROOT_TOL_START)
+            starts = _starts(p, sub, roots, tables, box, skip=tried)
             th, e, it = _multi_start(p, alpha, sub, starts, box, tol, numba)
             iters[todo] += it
             better = e < err[todo]
@@ -354,7 +422,7 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
             if respect_limits and np.any(still):
                 # Reachable at all? The same starts with the limits widened.
                 idx = todo[still]
-                wide = _starts(p, sub[still], roots[still], tab, tabp, EXTENDED_LIMITS)
+                wide = _starts(p, sub[still], roots[still], tables, EXTENDED_LIMITS)
                 _, e2, it2 = _multi_start(p, alpha, sub[still], wide, EXTENDED_LIMITS, tol, numba)
                 iters[idx] += it2
                 reachable[idx] = e2 <= tol
