@@ -3,13 +3,17 @@
 Planar joint fits (:mod:`condyle.fit.planar`): circles and ellipses through a
 joint's trajectory; the paper's error measure and the ellipse geometry
 (:mod:`condyle.fit.measure`); best-fit planes (:mod:`condyle.fit.plane`); k-fold
-cross-validation (:mod:`condyle.fit.crossval`).
+cross-validation (:mod:`condyle.fit.crossval`). Whole-finger fits to landmark
+recordings (:mod:`condyle.fit.finger`) and their registration into the finger's
+frame (:mod:`condyle.fit.register`).
 """
 
 from .crossval import CrossValidation, ModelComparison, compare_models, cross_validate, kfold
+from .finger import FingerFit, fit_finger, landmark_distances
 from .measure import ellipse_distance, ellipse_points, paper_errors, paper_mse
 from .planar import METHODS, PAPER_SOLVERS, CircleFit, EllipseFit, fit_circle, fit_ellipse
 from .plane import Plane, fit_plane, project_to_plane
+from .register import FingerRegistration, RigidFit, apply_transform, fit_rigid, register_finger
 
 __all__ = [
     "METHODS",
@@ -17,17 +21,25 @@ __all__ = [
     "CircleFit",
     "CrossValidation",
     "EllipseFit",
+    "FingerFit",
+    "FingerRegistration",
     "ModelComparison",
     "Plane",
+    "RigidFit",
+    "apply_transform",
     "compare_models",
     "cross_validate",
     "ellipse_distance",
     "ellipse_points",
     "fit_circle",
     "fit_ellipse",
+    "fit_finger",
     "fit_plane",
+    "fit_rigid",
     "kfold",
+    "landmark_distances",
     "paper_errors",
     "paper_mse",
     "project_to_plane",
+    "register_finger",
 ]
