@@ -66,6 +66,11 @@ def test_trajectories_in_a_batch_are_solved_separately():
     assert point.theta.shape == (4,) and point.converged
 
 
+def test_empty_trajectory():
+    res = solve(Finger.paper(), np.zeros((0, 3)), method="optimize")
+    assert res.theta.shape == (0, 4) and res.message == "optimize: no targets."
+
+
 def test_theta_prev_and_start():
     finger = Finger.paper()
     line = condyle.trajectories.line(n=11)

@@ -236,6 +236,9 @@ def solve_optimize(finger, targets, *, r=DEFAULT_R, smooth=DEFAULT_SMOOTH, theta
     tol = as_positive(tol, "tol")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
         raise CondyleError(f"Expected `max_iter` to be a positive integer, got {max_iter!r}.")
+    if targets.size == 0:
+        return IKResult.build(finger, np.zeros((*targets.shape[:-1], 4)), targets,
+                              limits=finger.limits, method="optimize", tol=tol, iterations=0)
     paths = targets[None] if targets.ndim == 1 else targets
     batch = paths.shape[:-2]
     paths = paths.reshape(-1, *paths.shape[-2:])
