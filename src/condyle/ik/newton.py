@@ -417,7 +417,7 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
             better = e < err[todo]
             theta3[todo[better]] = th[better]
             err[todo[better]] = e[better]
-            still = e > tol
+            still = err[todo] > tol
             reachable[todo[still]] = False
             if respect_limits and np.any(still):
                 # Reachable at all? The same starts with the limits widened.
