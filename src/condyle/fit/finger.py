@@ -770,6 +770,7 @@ def fit_finger(
     coupling_weight=COUPLING_WEIGHT,
     prior_weight=PRIOR_WEIGHT,
     holdout=HOLDOUT,
+    length_tolerance=None,
     solver="projection",
     max_nfev=MAX_NFEV,
     quiet=False,
@@ -807,8 +808,15 @@ def fit_finger(
         alpha is then not fitted).
     prior_weight : float
         Weight of the shape priors (:data:`PRIOR_WEIGHT`), mm; 0 turns them off.
-    holdout : float
-        Fraction of frames held out (contiguous blocks, :func:`holdout_frames`).
+    holdout : float or array_like of bool, shape (n_frames,)
+        Fraction of frames held out (contiguous blocks, :func:`holdout_frames`),
+        or which frames to hold out (e.g. the frames a later test tracks).
+    length_tolerance : float, optional
+        Leave out frames whose landmark distances (:func:`landmark_distances`)
+        differ from the recording's median by more than this fraction. Leap
+        Motion now and then re-estimates the hand's size: the last 1846 frames
+        of the paper's ``rectangular.txt`` are its whole skeleton scaled by
+        0.95-0.99, which no finger of fixed bones fits. Default: keep all.
     solver : {"projection", "sparse"}
         ``"projection"`` (default): least squares in the shared parameters with
         every frame's angles solved inside (variable projection, the
@@ -864,11 +872,33 @@ def fit_finger(
     if model == "circular":
         start = start.circular()
 
+    n_off_length = 0
+    if length_tolerance is not None:
+        length_tolerance = as_positive(length_tolerance, "length_tolerance")
+        dist_all = landmark_distances(lm)
+        ok = np.all(np.isfinite(dist_all), axis=1)
+        if mask is not None:
+            m = np.asarray(mask, dtype=bool)
+            ok &= np.all(m, axis=1) if m.ndim == 2 else m
+        if ok.any():
+            ratio = dist_all / np.median(dist_all[ok], axis=0)
+            near = np.all(np.abs(ratio - 1) <= length_tolerance, axis=1)
+            n_off_length = int(np.count_nonzero(ok & ~near))
+            mask = ok & near
     per_frame = registration != "rigid"
     reg = register_finger(lm, mask=mask, per_frame=per_frame,
                           plane="frame" if registration == "per-frame-plane" else "recording")
     valid = reg.valid
-    held = holdout_frames(lm.shape[0], holdout) & valid
+    if np.ndim(holdout) == 0:
+        held = holdout_frames(lm.shape[0], holdout) & valid
+    else:
+        held = np.asarray(holdout)
+        if held.dtype != bool or held.shape != (lm.shape[0],):
+            raise CondyleError(
+                f"Expected `holdout` to be a fraction or booleans of shape ({lm.shape[0]},), "
+                f"got {held.dtype} of shape {held.shape}."
+            )
+        held = held & valid
     train = valid & ~held
     if train.sum() < 2:
         raise CondyleError(f"Expected at least 2 valid frames to fit, got {int(train.sum())}.")
@@ -941,6 +971,8 @@ def fit_finger(
         f"{status}; {int(train.sum())} frames fitted, {int(held.sum())} held out, "
         f"registration {registration}; rms {rms:.3f} mm, held-out {hold_rms:.3f} mm"
     )
+    if n_off_length:
+        message += f"; {n_off_length} frames left out for bone lengths off the median"
     return FingerFit(
         finger=finger,
         model=model,

@@ -1,0 +1,365 @@
+"""Tracking: the inverse kinematics of a recorded fingertip path, checked against the whole finger.
+
+A recording of a finger's landmarks (metacarpal base, MCP, PIP, DIP,
+fingertip per frame) gives a fingertip path. :func:`track` maps it into the
+finger's frame, solves the IK of every frame's fingertip with the PIP-DIP
+coupling (:func:`condyle.ik.solve`), and reports
+
+* the fingertip error, ``|fk(theta) - target|`` (what the paper reports, and
+  near zero wherever the target is reachable: the IK is exact);
+* beyond the paper, the error of the PIP and DIP that the solved angles put
+  where the recording measured them (:meth:`Finger.landmarks`). The IK never
+  saw those points, so this is the real test of a kinematic model: a finger
+  that reaches the tip with the wrong posture fails it.
+
+Two mappings into the finger's frame:
+
+* a rigid transform or one per frame, e.g. from
+  :func:`~condyle.fit.register.register_finger` or a
+  :class:`~condyle.fit.finger.FingerFit` (``mapping=fit.transform``);
+* ``mapping="paper"``, the authors' own: every landmark minus the frame's MCP,
+  plus :data:`PAPER_OFFSET` (y + 65, z + 140 mm), no rotation, used with the
+  paper's simulation finger (MODEL.md). The device's axes are then taken as
+  the finger's, which they are not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import CondyleError, as_markers
+from .finger import LANDMARK_NAMES, Finger
+
+__all__ = [
+    "PAPER_OFFSET",
+    "TRACK_COLUMNS",
+    "TrackResult",
+    "paper_mapping",
+    "parse_frames",
+    "track",
+]
+
+#: The authors' offset added to (landmark - MCP), mm: x, y + 65, z + 140.
+PAPER_OFFSET = (0.0, 65.0, 140.0)
+#: Columns of :meth:`TrackResult.table` (mm and rad).
+TRACK_COLUMNS = (
+    "frame",
+    "theta1_rad", "theta2_rad", "theta3_rad", "theta4_rad",
+    "target_x_mm", "target_y_mm", "target_z_mm",
+    "tip_x_mm", "tip_y_mm", "tip_z_mm",
+    "tip_error_mm", "pip_error_mm", "dip_error_mm",
+    "converged", "within_limits",
+)
+_MCP, _PIP, _DIP, _TIP = 1, 2, 3, 4
+
+
+def parse_frames(text, n_frames=None):
+    """Frames ``"A:B"`` (1-based, inclusive) as a (first, last) pair.
+
+    Parameters
+    ----------
+    text : str or tuple of int
+        ``"A:B"``, ``"A:"`` (to the end), ``":B"`` (from the start) or ``(A, B)``.
+    n_frames : int, optional
+        The recording's length, to check the range and fill an open end.
+
+    Returns
+    -------
+    tuple of int
+        ``(first, last)``, 1-based, inclusive.
+
+    Raises
+    ------
+    CondyleError
+        On malformed text, ``A < 1``, ``A > B`` or ``B > n_frames``.
+
+    Examples
+    --------
+    >>> parse_frames("3030:3200")
+    (3030, 3200)
+    >>> parse_frames("10:", n_frames=50)
+    (10, 50)
+    """
+    if isinstance(text, str):
+        parts = text.split(":")
+        if len(parts) != 2:
+            raise CondyleError(f"frames {text!r}: expected A:B (1-based, inclusive).")
+        try:
+            first = int(parts[0]) if parts[0].strip() else 1
+            last = int(parts[1]) if parts[1].strip() else n_frames
+        except ValueError:
+            raise CondyleError(f"frames {text!r}: expected whole numbers A:B.") from None
+        if last is None:
+            raise CondyleError(f"frames {text!r}: an open end needs the recording's length.")
+    else:
+        try:
+            first, last = (int(v) for v in text)
+        except (TypeError, ValueError):
+            raise CondyleError(f"frames {text!r}: expected a pair (first, last).") from None
+    if first < 1 or last < first:
+        raise CondyleError(f"frames {first}:{last}: expected 1 <= A <= B (1-based, inclusive).")
+    if n_frames is not None and last > n_frames:
+        raise CondyleError(f"frames {first}:{last}: the recording has only {n_frames} frames.")
+    return first, last
+
+
+def paper_mapping(landmarks):
+    """The authors' mapping: each landmark minus its frame's MCP, plus :data:`PAPER_OFFSET`.
+
+    Parameters
+    ----------
+    landmarks : array_like, shape (n_frames, 5, 3)
+        Landmarks in the device's frame, mm.
+
+    Returns
+    -------
+    ndarray, shape (n_frames, 5, 3)
+        The same points "in the finger's frame" as the paper took them: MCP at
+        (0, 65, 140), no rotation, mm.
+
+    Examples
+    --------
+    >>> lm = np.zeros((1, 5, 3)); lm[0, 1] = [1.0, 2.0, 3.0]; lm[0, 4] = [1.0, 2.0, -57.0]
+    >>> paper_mapping(lm)[0, [1, 4]]
+    array([[  0.,  65., 140.],
+           [  0.,  65.,  80.]])
+    """
+    lm = as_markers(landmarks, "landmarks", n_markers=5)
+    return lm - lm[:, _MCP:_MCP + 1] + np.asarray(PAPER_OFFSET)
+
+
+@dataclass(frozen=True, eq=False)
+class TrackResult:
+    """A recorded fingertip path solved by IK, and the whole finger compared with the recording.
+
+    Attributes
+    ----------
+    frames : ndarray of int, shape (n,)
+        1-based frame numbers in the recording.
+    mapping : str
+        ``"paper"`` or ``"transform"``.
+    finger : Finger
+        The finger used.
+    theta : ndarray, shape (n, 4)
+        Solved angles, rad (coupled: theta4 = theta3 / alpha).
+    target : ndarray, shape (n, 3)
+        The recorded fingertip in the finger's frame, mm.
+    tip : ndarray, shape (n, 3)
+        The model's fingertip at ``theta``, mm.
+    tip_error : ndarray, shape (n,)
+        ``|tip - target|``, mm.
+    recorded : ndarray, shape (n, 5, 3)
+        All landmarks in the finger's frame, mm.
+    predicted : ndarray, shape (n, 5, 3)
+        The model's landmarks at ``theta``, mm.
+    landmark_error : ndarray, shape (n, 5)
+        ``|predicted - recorded|`` per landmark (:data:`~condyle.LANDMARK_NAMES`), mm.
+    converged, within_limits : ndarray of bool, shape (n,)
+        From the IK.
+    ik : IKResult
+        The IK's own result.
+    message : str
+        One line.
+    """
+
+    frames: np.ndarray
+    mapping: str
+    finger: Finger
+    theta: np.ndarray
+    target: np.ndarray
+    tip: np.ndarray
+    tip_error: np.ndarray
+    recorded: np.ndarray
+    predicted: np.ndarray
+    landmark_error: np.ndarray
+    converged: np.ndarray
+    within_limits: np.ndarray
+    ik: object
+    message: str
+
+    @property
+    def tip_rms(self):
+        """RMS fingertip error, mm."""
+        return float(np.sqrt(np.mean(self.tip_error**2)))
+
+    @property
+    def landmark_rms(self):
+        """RMS error per landmark, ``(5,)`` mm."""
+        return np.sqrt(np.mean(self.landmark_error**2, axis=0))
+
+    @property
+    def pip_rms(self):
+        """RMS distance of the predicted PIP from the recorded one, mm."""
+        return float(self.landmark_rms[_PIP])
+
+    @property
+    def dip_rms(self):
+        """RMS distance of the predicted DIP from the recorded one, mm."""
+        return float(self.landmark_rms[_DIP])
+
+    def summary(self):
+        """A few lines for people."""
+        n = len(self.frames)
+        return "\n".join([
+            f"frames {self.frames[0]}-{self.frames[-1]} ({n}), mapping {self.mapping}: "
+            f"{self.message}",
+            f"  fingertip error: rms {self.tip_rms:.3f} mm, max {self.tip_error.max():.3f} mm",
+            f"  PIP error: rms {self.pip_rms:.3f} mm, max {self.landmark_error[:, _PIP].max():.3f}"
+            f" mm; DIP error: rms {self.dip_rms:.3f} mm, "
+            f"max {self.landmark_error[:, _DIP].max():.3f} mm",
+            f"  IK converged {int(self.converged.sum())} of {n}, "
+            f"within the joint limits {int(self.within_limits.sum())} of {n}",
+        ])
+
+    def to_dict(self):
+        """The summary numbers as plain Python types (for JSON)."""
+        return {
+            "frames": [int(self.frames[0]), int(self.frames[-1])],
+            "n_frames": len(self.frames),
+            "mapping": self.mapping,
+            "paper_parameters_mm": [float(v) for v in self.finger.to_paper()],
+            "alpha": float(self.finger.alpha),
+            "tip_rms_mm": self.tip_rms,
+            "tip_max_mm": float(self.tip_error.max()),
+            "landmark_rms_mm": dict(
+                zip(LANDMARK_NAMES, (float(v) for v in self.landmark_rms), strict=True)
+            ),
+            "landmark_max_mm": dict(
+                zip(LANDMARK_NAMES, (float(v) for v in self.landmark_error.max(axis=0)),
+                    strict=True)
+            ),
+            "n_converged": int(self.converged.sum()),
+            "n_within_limits": int(self.within_limits.sum()),
+            "message": self.message,
+        }
+
+    def table(self):
+        """Per-frame numbers as ``(columns, values (n, len(columns)))`` (:data:`TRACK_COLUMNS`)."""
+        values = np.column_stack([
+            self.frames, self.theta, self.target, self.tip, self.tip_error,
+            self.landmark_error[:, _PIP], self.landmark_error[:, _DIP],
+            self.converged, self.within_limits,
+        ]).astype(float)
+        return TRACK_COLUMNS, values
+
+
+def _mapped(landmarks, mapping, sel):
+    """Landmarks of the selected frames in the finger's frame, and the mapping's name."""
+    from .fit.register import apply_transform
+
+    if isinstance(mapping, str):
+        if mapping != "paper":
+            raise CondyleError(
+                f"Expected `mapping` to be 'paper' or a (4, 4) or (n_frames, 4, 4) transform, "
+                f"got {mapping!r}."
+            )
+        return paper_mapping(landmarks[sel]), "paper"
+    T = np.asarray(mapping, dtype=float)
+    n_total = landmarks.shape[0]
+    if T.shape == (4, 4):
+        return apply_transform(T, landmarks[sel]), "transform"
+    if T.shape == (n_total, 4, 4):
+        return apply_transform(T[sel][:, None], landmarks[sel]), "transform"
+    if T.shape == (sel.stop - sel.start, 4, 4):
+        return apply_transform(T[:, None], landmarks[sel]), "transform"
+    raise CondyleError(
+        f"Expected `mapping` to have shape (4, 4) or ({n_total}, 4, 4), got {T.shape}."
+    )
+
+
+def track(finger, landmarks, *, mapping=None, frames=None, method="newton", **ik_options):
+    """Solve the IK of a recorded fingertip path and compare the whole finger with the recording.
+
+    Parameters
+    ----------
+    finger : Finger
+        The finger (e.g. ``fit_finger(...).finger``); its ``alpha`` couples
+        the PIP and DIP in the IK.
+    landmarks : array_like, shape (n_frames, 5, 3)
+        Metacarpal base, MCP, PIP, DIP and fingertip in the device's frame, mm.
+    mapping : "paper" or array_like, shape (4, 4) or (n_frames, 4, 4), optional
+        Device -> finger frame: a transform (rigid, or one per frame of
+        ``landmarks``), or ``"paper"`` for the authors' mapping
+        (:func:`paper_mapping`). Default: :func:`~condyle.fit.register.register_finger`
+        of the selected frames (one rigid transform).
+    frames : str or tuple of int, optional
+        The frames to track, ``"A:B"`` or ``(A, B)``, 1-based and inclusive
+        (:func:`parse_frames`); default all.
+    method : str
+        IK method (:func:`condyle.ik.solve`); default ``"newton"``.
+    **ik_options
+        Passed to :func:`condyle.ik.solve`. For ``"newton"`` the default here
+        is ``respect_limits=False``: the joint limits are the paper's, not the
+        subject's, so a pose beyond them is solved and flagged
+        (``within_limits``), not refused.
+
+    Returns
+    -------
+    TrackResult
+
+    Raises
+    ------
+    CondyleError
+        On bad shapes, frames or mapping, or frames with missing landmarks.
+
+    Examples
+    --------
+    >>> finger = Finger.paper().replace(alpha=1.5)
+    >>> theta = finger.couple([0.1, 0.0, -0.1], [0.3, 0.5, 0.7], [0.6, 0.9, 1.2])
+    >>> res = track(finger, finger.landmarks(theta), mapping=np.eye(4))
+    >>> bool(res.tip_error.max() < 1e-6), bool(res.landmark_error.max() < 1e-6)
+    (True, True)
+    """
+    from . import ik
+
+    if not isinstance(finger, Finger):
+        raise CondyleError(f"Expected `finger` to be a Finger, got {type(finger).__name__}.")
+    lm = as_markers(landmarks, "landmarks", n_markers=5)
+    first, last = parse_frames(frames, lm.shape[0]) if frames is not None else (1, lm.shape[0])
+    if lm.shape[0] == 0:
+        raise CondyleError("Expected `landmarks` to hold at least one frame, got 0.")
+    sel = slice(first - 1, last)
+    bad = ~np.all(np.isfinite(lm[sel]), axis=(1, 2))
+    if bad.any():
+        raise CondyleError(
+            f"Frame {first + int(np.argmax(bad))} has missing landmarks; track frames where "
+            "all five are present."
+        )
+    if mapping is None:
+        from .fit.register import register_finger
+
+        mapping = register_finger(lm[sel]).transform
+        recorded, name = _mapped(lm[sel], mapping, slice(0, last - first + 1))
+    else:
+        recorded, name = _mapped(lm, mapping, sel)
+    if method == "newton":
+        ik_options.setdefault("respect_limits", False)
+    res = ik.solve(finger, recorded[:, _TIP], method=method, **ik_options)
+    predicted = finger.landmarks(res.theta)
+    error = np.linalg.norm(predicted - recorded, axis=-1)
+    n = recorded.shape[0]
+    pip = float(np.sqrt(np.mean(error[:, _PIP] ** 2)))
+    dip = float(np.sqrt(np.mean(error[:, _DIP] ** 2)))
+    tip = float(np.sqrt(np.mean(res.residual**2)))
+    message = (
+        f"{method} IK of {n} fingertips: rms error tip {tip:.3f} mm, PIP {pip:.3f} mm, "
+        f"DIP {dip:.3f} mm; {int(res.within_limits.sum())} of {n} poses within the limits"
+    )
+    return TrackResult(
+        frames=np.arange(first, last + 1),
+        mapping=name,
+        finger=finger,
+        theta=res.theta,
+        target=recorded[:, _TIP],
+        tip=res.tip,
+        tip_error=res.residual,
+        recorded=recorded,
+        predicted=predicted,
+        landmark_error=error,
+        converged=np.asarray(res.converged),
+        within_limits=np.asarray(res.within_limits),
+        ik=res,
+        message=message,
+    )
