@@ -36,7 +36,7 @@ def test_round_trip_every_target_exact(finger):
     assert np.all(res.within_limits) and np.all(res.reachable)
     np.testing.assert_allclose(res.theta[:, 3], res.theta[:, 2] / finger.alpha, rtol=1e-15)
     np.testing.assert_allclose(res.tip, finger.fk(res.theta), atol=0)
-    assert res.iterations.max() <= 10 * kern.LM_MAX_ITER
+    assert res.iterations.max() <= kern.LM_MAX_ITER + 14 * kern.LM_MAX_ITER_RETRY
 
 
 def test_paper_finger_recovers_the_angles():

@@ -31,8 +31,11 @@ ROOT_TOL_START = 1e-7
 ROOT_XTOL = 1e-15
 #: Smallest |theta3| of a start (rad), away from the straight finger's singularity.
 SEED_MIN_FLEXION = 0.01
-#: Iteration bound of the box-constrained Levenberg-Marquardt solve.
+#: Iteration bound of the box-constrained Levenberg-Marquardt solve from the first start
+#: (two or three steps suffice there), and from the further starts tried for the rest
+#: (near-singular poses, such as an almost straight finger, converge only linearly).
 LM_MAX_ITER = 50
+LM_MAX_ITER_RETRY = 200
 #: Fingertip error (mm) at which a target is solved; far below any reported tolerance.
 STOP_TOL = 1e-11
 #: Levenberg-Marquardt damping, relative to the mean diagonal of J^T J.
@@ -159,7 +162,7 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
         )
 
     @jit
-    def lm(p, alpha, fx, fy, fz, t1, t2, t3, lo1, hi1, lo2, hi2, lo3, hi3):
+    def lm(p, alpha, fx, fy, fz, t1, t2, t3, lo1, hi1, lo2, hi2, lo3, hi3, max_iter):
         # Box-constrained Levenberg-Marquardt on the fingertip error with the
         # analytic Jacobian (the paper's eqs. (13)-(14) take the plain
         # pseudo-inverse step; damping and the box make it safe at
@@ -174,7 +177,7 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
         lam = 0.0 * t1 + LAM_INIT
         active = cost > STOP_TOL * STOP_TOL
         iters = where(active, 0, 0)
-        for _ in range(LM_MAX_ITER):
+        for _ in range(max_iter):
             if not any_(active):
                 break
             iters = iters + where(active, 1, 0)
@@ -248,7 +251,9 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
                 | (take & (cost - ncost <= REL_DECREASE * cost))
             )
             cost = where(take, ncost, cost)
-            lam = where(take, np.maximum(lam * 0.1, LAM_MIN), lam * 10.0)
+            # (capped, so that a finished target's damping cannot overflow)
+            lam = where(take, np.maximum(lam * 0.1, LAM_MIN),
+                        np.minimum(lam * 10.0, 10.0 * LAM_MAX))
             active = active & (cost > STOP_TOL * STOP_TOL) & not_(stalled)
         return t1, t2, t3, np.sqrt(cost), iters
 
@@ -260,7 +265,7 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
         # if the root lies outside its limits or the target is out of reach).
         t1, Z = theta1_root(p[0], p[1], fx, fz, ROOT_TOL_START)
         t2, t3 = seed(p, fy, Z, 1.0, tab, tabp, corr, corrp)
-        return lm(p, alpha, fx, fy, fz, t1, t2, t3, lo1, hi1, lo2, hi2, lo3, hi3)
+        return lm(p, alpha, fx, fy, fz, t1, t2, t3, lo1, hi1, lo2, hi2, lo3, hi3, LM_MAX_ITER)
 
     return root_in, theta1_root, seed, lm, first_solve
 
@@ -372,12 +377,13 @@ if HAVE_NUMBA:
             iters[i] = it
 
     @_jit
-    def lm_loop(p, alpha, targets, start, box, theta, err, iters):  # pragma: no cover - compiled
+    def lm_loop(p, alpha, targets, start, box, max_iter, theta, err,
+                iters):  # pragma: no cover - compiled
         for i in range(targets.shape[0]):
             t1, t2, t3, e, it = _lm_nb(
                 p, alpha, targets[i, 0], targets[i, 1], targets[i, 2],
                 start[i, 0], start[i, 1], start[i, 2],
-                box[0, 0], box[0, 1], box[1, 0], box[1, 1], box[2, 0], box[2, 1],
+                box[0, 0], box[0, 1], box[1, 0], box[1, 1], box[2, 0], box[2, 1], max_iter,
             )
             theta[i, 0] = t1
             theta[i, 1] = t2

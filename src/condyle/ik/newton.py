@@ -47,6 +47,8 @@ __all__ = ["DEFAULT_TOL", "EXTENDED_LIMITS", "solve_newton", "theta1_from_target
 
 #: Default residual tolerance of ``converged``, mm (the solver itself goes to ~1e-11 mm).
 DEFAULT_TOL = 1e-6
+#: Targets the first start leaves farther than this (mm) get the other starts.
+RETRY_TOL = 1e-9
 #: Limits ``(3, 2)`` rad of (theta1, theta2, theta3) for the reachability check: every
 #: movement within a right angle either way of the straight finger (theta1 on the branch
 #: of eq. (10) that points the finger forward). Wider than any joint's range, narrow
@@ -129,17 +131,18 @@ def _first(p, alpha, targets, box, tables, numba):
     return np.stack([t1, t2, t3], axis=-1), err, iters
 
 
-def _lm(p, alpha, targets, start, box, numba):
+def _lm(p, alpha, targets, start, box, numba, max_iter=kern.LM_MAX_ITER_RETRY):
     n = targets.shape[0]
     if numba:
         theta = np.empty((n, 3))
         err = np.empty(n)
         iters = np.empty(n, dtype=np.int64)
-        kern.lm_loop(p, alpha, targets, np.ascontiguousarray(start), box, theta, err, iters)
+        kern.lm_loop(p, alpha, targets, np.ascontiguousarray(start), box, max_iter, theta, err,
+                     iters)
         return theta, err, iters
     t1, t2, t3, err, iters = kern.lm_np(
         p, alpha, targets[:, 0], targets[:, 1], targets[:, 2],
-        start[:, 0], start[:, 1], start[:, 2], *box.ravel(),
+        start[:, 0], start[:, 1], start[:, 2], *box.ravel(), max_iter,
     )
     return np.stack([t1, t2, t3], axis=-1), err, iters
 
@@ -290,7 +293,8 @@ def _multi_start(p, alpha, targets, starts, box, tol, numba):
     best_err = np.full(n, np.inf)
     iters = np.zeros(n, dtype=np.int64)
     for j in range(starts.shape[1]):
-        todo = np.nonzero((best_err > tol) & np.all(np.isfinite(starts[:, j]), axis=1))[0]
+        todo = np.nonzero((best_err > min(tol, RETRY_TOL))
+                          & np.all(np.isfinite(starts[:, j]), axis=1))[0]
         if todo.size == 0:
             continue
         th, err, it = _lm(p, alpha, targets[todo], starts[todo, j], box, numba)
@@ -406,7 +410,8 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
     reachable = np.ones(n, dtype=bool)
     if n:
         theta3, err, iters = _first(p, alpha, flat, box, tables, numba)
-        todo = np.nonzero(err > tol)[0]
+        # Other starts for every target not solved to RETRY_TOL, even if within tol.
+        todo = np.nonzero(err > min(tol, RETRY_TOL))[0]
         if todo.size:
             sub = flat[todo]
             roots = _all_roots(p, sub)
