@@ -16,15 +16,15 @@ EXACT = 1e-9  # mm
 
 def random_finger(rng):
     """A finger with plausible but random semi-axes, lengths and coupling."""
-    p = [rng.uniform(1.5, 6), rng.uniform(1.5, 6), rng.uniform(4, 12), rng.uniform(3, 10),
-         rng.uniform(1.5, 6), rng.uniform(1.5, 6), rng.uniform(1.5, 6), rng.uniform(1.5, 6),
-         90.0, rng.uniform(30, 50), rng.uniform(20, 35), rng.uniform(15, 28)]
-    return Finger.from_paper(p, alpha=rng.uniform(1.2, 8.0))
+    p = [rng.uniform(1, 9), rng.uniform(1, 9), rng.uniform(3, 15), rng.uniform(2, 12),
+         rng.uniform(1, 8), rng.uniform(1, 8), rng.uniform(1, 8), rng.uniform(1, 8),
+         90.0, rng.uniform(25, 55), rng.uniform(15, 40), rng.uniform(10, 30)]
+    return Finger.from_paper(p, alpha=rng.uniform(1.0, 10.0))
 
 
 def fingers():
     rng = np.random.default_rng(2024)
-    return [Finger.paper(), Finger.paper_elliptic()] + [random_finger(rng) for _ in range(8)]
+    return [Finger.paper(), Finger.paper_elliptic()] + [random_finger(rng) for _ in range(12)]
 
 
 @pytest.mark.parametrize("finger", fingers(), ids=lambda f: repr(f)[:40])
