@@ -34,3 +34,5 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) $(OUT) build src/*.egg-info
+	# numba's on-disk caches do not see edits to the kernels they call
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete

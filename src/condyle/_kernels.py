@@ -22,7 +22,7 @@ import os
 
 import numpy as np
 
-from .joint import ellipse_contact_derivative, ellipse_contact_frame
+from .joint import ellipse_contact_frame, ellipse_contact_jet
 
 __all__ = ["HAVE_NUMBA", "fingertip", "fingertip_and_jacobian", "landmarks", "planar_tip"]
 
@@ -44,27 +44,32 @@ def _identity(func):
     return func
 
 
-def _build(contact, contact_d, jit=_identity):
+def _build(contact, contact_jet, jit=_identity):
     """Return the chain functions built on the given joint functions.
 
     ``contact`` is :func:`~condyle.joint.ellipse_contact_frame` and
-    ``contact_d`` :func:`~condyle.joint.ellipse_contact_derivative`, as they
-    are (numpy) or compiled; ``jit`` compiles each function built here.
+    ``contact_jet`` :func:`~condyle.joint.ellipse_contact_jet` (the same with
+    derivatives), as they are (numpy) or compiled; ``jit`` compiles each
+    function built here.
     The heading of each frame is carried as its cosine and sine, so that the
     chain needs one sine and cosine per joint and no inverse trigonometry.
     """
 
     @jit
-    def step(Y, Z, ch, sh, across, along, theta, length):
-        # One F/E joint then its bone, in frame 1's y-z plane. (Y, Z) is the
-        # proximal frame's origin and (ch, sh) the cosine and sine of its
-        # heading, measured from +z toward +y.
-        u, z, cphi, sphi = contact(across, along, theta)
+    def advance(Y, Z, ch, sh, u, z, cphi, sphi, length):
+        # One F/E joint's contact (u, z) and turn (cphi, sphi), then its bone,
+        # in frame 1's y-z plane. (Y, Z) is the proximal frame's origin and
+        # (ch, sh) the cosine and sine of its heading, from +z toward +y.
         Yo = Y + u * ch + z * sh
         Zo = Z - u * sh + z * ch
         ch2 = ch * cphi - sh * sphi
         sh2 = sh * cphi + ch * sphi
         return Yo + length * sh2, Zo + length * ch2, ch2, sh2, Yo, Zo
+
+    @jit
+    def step(Y, Z, ch, sh, across, along, theta, length):
+        u, z, cphi, sphi = contact(across, along, theta)
+        return advance(Y, Z, ch, sh, u, z, cphi, sphi, length)
 
     @jit
     def planar_tip(p, t2, t3, t4):
@@ -84,22 +89,21 @@ def _build(contact, contact_d, jit=_identity):
     @jit
     def fingertip_and_jacobian(p, t1, t2, t3, t4):
         # Forward pass, keeping each F/E joint's distal origin and heading.
-        Y1, Z1, ch1, sh1, Yo2, Zo2 = step(0.0, -p[2], 1.0, 0.0, p[3], p[2], t2, p[9])
-        Y2, Z2, ch2, sh2, Yo3, Zo3 = step(Y1, Z1, ch1, sh1, p[4], p[5], t3, p[10])
-        Y, Z, _, _, Yo4, Zo4 = step(Y2, Z2, ch2, sh2, p[7], p[6], t4, p[11])
+        u, z, cp, sp, du2, dz2, dph2 = contact_jet(p[3], p[2], t2)
+        Y1, Z1, ch1, sh1, Yo2, Zo2 = advance(0.0, -p[2], 1.0, 0.0, u, z, cp, sp, p[9])
+        u, z, cp, sp, du3, dz3, dph3 = contact_jet(p[4], p[5], t3)
+        Y2, Z2, ch2, sh2, Yo3, Zo3 = advance(Y1, Z1, ch1, sh1, u, z, cp, sp, p[10])
+        u, z, cp, sp, du4, dz4, dph4 = contact_jet(p[7], p[6], t4)
+        Y, Z, _, _, Yo4, Zo4 = advance(Y2, Z2, ch2, sh2, u, z, cp, sp, p[11])
         # d tip / d theta_k = R(psi_{k-1}) (du, dz) + dphi * perp(tip - O_k):
         # the contact point slides, and everything distal turns about O_k.
-        du, dz, dph = contact_d(p[3], p[2], t2)
-        jY2 = du + dph * (Z - Zo2)
-        jZ2 = dz - dph * (Y - Yo2)
-        du, dz, dph = contact_d(p[4], p[5], t3)
-        jY3 = du * ch1 + dz * sh1 + dph * (Z - Zo3)
-        jZ3 = -du * sh1 + dz * ch1 - dph * (Y - Yo3)
-        du, dz, dph = contact_d(p[7], p[6], t4)
-        jY4 = du * ch2 + dz * sh2 + dph * (Z - Zo4)
-        jZ4 = -du * sh2 + dz * ch2 - dph * (Y - Yo4)
-        u1, z1, c1, s1 = contact(p[0], p[1], t1)
-        du1, dz1, dph1 = contact_d(p[0], p[1], t1)
+        jY2 = du2 + dph2 * (Z - Zo2)
+        jZ2 = dz2 - dph2 * (Y - Yo2)
+        jY3 = du3 * ch1 + dz3 * sh1 + dph3 * (Z - Zo3)
+        jZ3 = -du3 * sh1 + dz3 * ch1 - dph3 * (Y - Yo3)
+        jY4 = du4 * ch2 + dz4 * sh2 + dph4 * (Z - Zo4)
+        jZ4 = -du4 * sh2 + dz4 * ch2 - dph4 * (Y - Yo4)
+        u1, z1, c1, s1, du1, dz1, dph1 = contact_jet(p[0], p[1], t1)
         tip = (u1 + Z * s1, Y, z1 + Z * c1)
         jac = (
             (du1 + Z * c1 * dph1, jZ2 * s1, jZ3 * s1, jZ4 * s1),
@@ -125,13 +129,13 @@ def _build(contact, contact_d, jit=_identity):
 
 
 planar_tip, _fingertip_np, _fingertip_and_jacobian_np, _landmarks_np = _build(
-    ellipse_contact_frame, ellipse_contact_derivative
+    ellipse_contact_frame, ellipse_contact_jet
 )
 
 if HAVE_NUMBA:
     _jit = numba.njit(cache=True, fastmath=True, nogil=True)
     _planar_tip_nb, _tip_nb, _tipjac_nb, _landmarks_nb = _build(
-        _jit(ellipse_contact_frame), _jit(ellipse_contact_derivative), _jit
+        _jit(ellipse_contact_frame), _jit(ellipse_contact_jet), _jit
     )
 
     @numba.njit(cache=True, fastmath=True, nogil=True)

@@ -37,6 +37,7 @@ __all__ = [
     "ellipse_contact",
     "ellipse_contact_derivative",
     "ellipse_contact_frame",
+    "ellipse_contact_jet",
 ]
 
 #: The plane of an abduction/adduction joint (x-z; rotation about +y).
@@ -167,6 +168,56 @@ def ellipse_contact_derivative(across, along, theta):
     dz = dr * c - r * s
     dphi = a2 * b2 / (b2 * b2 * s * s + a2 * a2 * c * c)
     return du, dz, dphi
+
+
+def ellipse_contact_jet(across, along, theta):
+    """:func:`ellipse_contact_frame` and :func:`ellipse_contact_derivative` in one pass.
+
+    The Jacobian needs both at every joint; computing them together shares
+    the sine, cosine and square roots.
+
+    Parameters
+    ----------
+    across, along : float or ndarray
+        Semi-axes across and along the bone, mm.
+    theta : float or ndarray, shape (...)
+        Joint angle, rad.
+
+    Returns
+    -------
+    u, z, cos_phi, sin_phi : ndarray, shape (...)
+        As :func:`ellipse_contact_frame`.
+    du, dz, dphi : ndarray, shape (...)
+        As :func:`ellipse_contact_derivative`.
+
+    Examples
+    --------
+    >>> jet = ellipse_contact_jet(2.0, 3.0, 0.4)
+    >>> bool(np.allclose(jet[:4], ellipse_contact_frame(2.0, 3.0, 0.4)))
+    True
+    >>> bool(np.allclose(jet[4:], ellipse_contact_derivative(2.0, 3.0, 0.4)))
+    True
+    """
+    s = np.sin(theta)
+    c = np.cos(theta)
+    along_s = along * s
+    across_c = across * c
+    d2 = along_s * along_s + across_c * across_c
+    r = across * along / np.sqrt(d2)
+    normal_u = along * along_s
+    normal_z = across * across_c
+    h2 = normal_u * normal_u + normal_z * normal_z
+    h = np.sqrt(h2)
+    dr = -r * (along * along - across * across) * s * c / d2
+    return (
+        r * s,
+        r * c,
+        normal_z / h,
+        normal_u / h,
+        dr * s + r * c,
+        dr * c - r * s,
+        across * across * along * along / h2,
+    )
 
 
 def _transform(plane, u, z, phi):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _kernels
-from ..joint import ellipse_contact_derivative, ellipse_contact_frame
+from ..joint import ellipse_contact_jet
 
 #: theta1's root is searched on (-pi/2, pi/2), where g(-pi/2) = fz and g(pi/2) = -fz.
 HALF_PI = 0.5 * np.pi
@@ -52,7 +52,7 @@ STEP_TOL = 1e-14
 REL_DECREASE = 1e-10
 
 
-def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
+def _build(contact_jet, tipjac, where, any_, not_, clip, lookup, lookup2,
            jit=lambda f: f):
     """Return ``(root_in, theta1_root, seed, lm, first_solve)`` built on the primitives."""
 
@@ -64,7 +64,7 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
         active = t == t
         Z = 0.0 * t
         for _ in range(ROOT_MAX_ITER):
-            u, z, cp, sp = contact(a, c, t)
+            u, z, cp, sp, du, dzc, dph = contact_jet(a, c, t)
             dx = fx - u
             dz = fz - z
             g = dx * cp - dz * sp
@@ -75,7 +75,6 @@ def _build(contact, contact_d, tipjac, where, any_, not_, clip, lookup, lookup2,
             low_side = g * sgn > 0.0
             lo = where(low_side, t, lo)
             hi = where(low_side, hi, t)
-            du, dzc, dph = contact_d(a, c, t)
             dg = -du * cp + dzc * sp - dph * Z
             tn = t - g / where(dg == 0.0, 1.0, dg)
             inside = (tn > lo) & (tn < hi) & (dg != 0.0)
@@ -295,8 +294,7 @@ def _lookup2_np(x, y, inv_hx, inv_hy, grid):
 
 
 root_in_np, theta1_root_np, seed_np, lm_np, first_solve_np = _build(
-    ellipse_contact_frame,
-    ellipse_contact_derivative,
+    ellipse_contact_jet,
     _kernels._fingertip_and_jacobian_np,
     _where_np,
     np.any,
@@ -349,8 +347,7 @@ if HAVE_NUMBA:
                 + (grid[i, j + 1] * (1.0 - fx) + grid[i + 1, j + 1] * fx) * fy)
 
     _root_in_nb, _theta1_root_nb, _seed_nb, _lm_nb, _first_solve_nb = _build(
-        _jit(ellipse_contact_frame),
-        _jit(ellipse_contact_derivative),
+        _jit(ellipse_contact_jet),
         _kernels._tipjac_nb,
         _where_nb,
         _any_nb,

@@ -40,6 +40,7 @@ import numpy as np
 from .. import _kernels
 from .._validation import CondyleError, as_finite_array, as_points, as_positive
 from ..finger import Finger
+from ..joint import ellipse_contact_frame, ellipse_contact_jet
 from . import _kernel as kern
 from ._result import IKResult
 
@@ -201,13 +202,12 @@ def _tables(p, alpha):
 
 def _plane_z(p, t1, fx, fz):
     """The target's coordinate Z in the flexion plane for a given theta1 (any, not a root)."""
-    u, z, c, s = kern.ellipse_contact_frame(p[0], p[1], t1)
+    u, z, c, s = ellipse_contact_frame(p[0], p[1], t1)
     return (fx - u) * s + (fz - z) * c
 
 
 def _g_and_slope(p, fx, fz, t):
-    u, z, c, s = kern.ellipse_contact_frame(p[0], p[1], t)
-    du, dz, dph = kern.ellipse_contact_derivative(p[0], p[1], t)
+    u, z, c, s, du, dz, dph = ellipse_contact_jet(p[0], p[1], t)
     Z = (fx - u) * s + (fz - z) * c
     return (fx - u) * c - (fz - z) * s, -du * c + dz * s - dph * Z
 
