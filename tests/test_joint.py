@@ -131,3 +131,14 @@ def test_bad_angles():
         joint.transform([0.0, np.inf])
     with pytest.raises(CondyleError, match="`theta` to be numeric"):
         joint.contact_point("a")
+
+
+@given(semi_axis, semi_axis, angle)
+def test_jet_equals_the_separate_functions(across, along, theta):
+    from condyle.joint import ellipse_contact_jet
+
+    jet = ellipse_contact_jet(across, along, theta)
+    np.testing.assert_allclose(jet[:4], ellipse_contact_frame(across, along, theta), rtol=1e-13,
+                               atol=1e-13)
+    np.testing.assert_allclose(jet[4:], ellipse_contact_derivative(across, along, theta),
+                               rtol=1e-12, atol=1e-12)
