@@ -290,10 +290,11 @@ def track(finger, landmarks, *, mapping=None, frames=None, method="newton", **ik
     method : str
         IK method (:func:`condyle.ik.solve`); default ``"newton"``.
     **ik_options
-        Passed to :func:`condyle.ik.solve`. For ``"newton"`` the default here
-        is ``respect_limits=False``: the joint limits are the paper's, not the
-        subject's, so a pose beyond them is solved and flagged
-        (``within_limits``), not refused.
+        Passed to :func:`condyle.ik.solve`. With ``"newton"`` and no
+        ``respect_limits`` given, targets that no pose within the joint limits
+        reaches are solved again with the limits ignored (the limits are the
+        paper's, not the subject's): such poses are returned and flagged
+        (``within_limits`` False), not refused.
 
     Returns
     -------
@@ -334,9 +335,21 @@ def track(finger, landmarks, *, mapping=None, frames=None, method="newton", **ik
         recorded, name = _mapped(lm[sel], mapping, slice(0, last - first + 1))
     else:
         recorded, name = _mapped(lm, mapping, sel)
-    if method == "newton":
-        ik_options.setdefault("respect_limits", False)
-    res = ik.solve(finger, recorded[:, _TIP], method=method, **ik_options)
+    targets = recorded[:, _TIP]
+    res = ik.solve(finger, targets, method=method, **ik_options)
+    if method == "newton" and "respect_limits" not in ik_options and not res.success:
+        # The limits are the paper's, not the subject's: where no pose within them
+        # reaches the target, take the one beyond them (flagged by within_limits).
+        free = ik.solve(finger, targets, method=method, respect_limits=False, **ik_options)
+        take = ~res.converged & (free.residual < res.residual)
+        if take.any():
+            from .ik import IKResult
+
+            theta = np.where(take[:, None], free.theta, res.theta)
+            res = IKResult.build(finger, theta, targets, limits=finger.limits, method=method,
+                                 tol=res.tol, iterations=res.iterations + free.iterations,
+                                 reachable=res.reachable | free.converged
+                                 if res.reachable is not None else None)
     predicted = finger.landmarks(res.theta)
     error = np.linalg.norm(predicted - recorded, axis=-1)
     n = recorded.shape[0]
