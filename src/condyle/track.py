@@ -10,7 +10,10 @@ coupling (:func:`condyle.ik.solve`), and reports
 * beyond the paper, the error of the PIP and DIP that the solved angles put
   where the recording measured them (:meth:`Finger.landmarks`). The IK never
   saw those points, so this is the real test of a kinematic model: a finger
-  that reaches the tip with the wrong posture fails it.
+  that reaches the tip with the wrong posture fails it. It also exposes an
+  ill-conditioned IK: theta1 comes from the fingertip alone (eq. (10)), and
+  when a curled finger brings the tip near the palm's y axis a fraction of a
+  millimetre there turns the whole finger sideways.
 
 Two mappings into the finger's frame:
 

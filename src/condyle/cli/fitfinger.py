@@ -1,0 +1,289 @@
+"""``condyle fit-finger`` and ``condyle track``: fit a finger to landmarks, track with it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .._validation import CondyleError
+from ..finger import LANDMARK_NAMES
+from ..fit.finger import MODELS, REGISTRATIONS, fit_finger, landmark_distances
+from ..tables import atomic_write, write_table
+from ._common import load_finger, output_path
+
+_FIT_HELP = """\
+Fit a finger to a recording of its five landmarks (metacarpal base, MCP, PIP,
+DIP, fingertip; e.g. a Leap Motion text file of 15 columns): register the
+recording into the finger's frame (origin at the MCP, z along the metacarpal,
+y toward the palm), take the bone lengths from the landmark distances, and
+fit the joints' semi-axes, the bones and the PIP-DIP coupling alpha by
+nonlinear least squares over all frames, with held-out frames to compare
+models. -o writes the fitted finger as TOML (Finger.from_file reads it).
+
+Registration: 'rigid' for a hand that keeps still (one transform);
+'per-frame' for a hand that moves; 'per-frame-plane' (default) also takes
+the hand's roll about the metacarpal from each frame's finger plane, as the
+Leap Motion recordings need. Lengths in mm.
+
+  condyle fit-finger Circle.txt -o finger.toml --model both
+"""
+
+_TRACK_HELP = """\
+Solve the inverse kinematics of a recorded fingertip path (the frames A:B,
+1-based and inclusive) and compare the PIP and DIP that the solved angles
+predict with the recorded ones -- the IK never sees them, so they test the
+finger model, where the fingertip error cannot.
+
+--finger fit (default) fits a finger to the rest of the recording, the
+tracked frames held out; --finger paper uses the paper's simulation finger,
+or give a TOML file. --mapping fit (default) maps the recording into the
+finger's frame by registration; --mapping paper is the authors' own mapping
+(fingertip minus MCP, y + 65 mm, z + 140 mm, no rotation).
+
+  condyle track Circle.txt --frames 3030:3200
+  condyle track Circle.txt --frames 3030:3200 --finger paper --mapping paper
+
+Output: a summary on stdout; --json prints the numbers as JSON instead;
+-o OUT.csv writes each frame's angles, tip and errors (-o OUT.json the numbers).
+"""
+
+
+def _add_fit_options(p):
+    p.add_argument("--registration", choices=REGISTRATIONS, default="per-frame-plane",
+                   help="how the recording is put into the finger's frame (default "
+                        "per-frame-plane)")
+    p.add_argument("--holdout", type=float, default=0.2, metavar="F",
+                   help="fraction of frames held out of the fit, in contiguous blocks "
+                        "(default 0.2)")
+    p.add_argument("--length-tolerance", type=float, default=None, metavar="F",
+                   help="leave out frames whose bones differ from the median by more than "
+                        "this fraction (e.g. 0.005 for Leap Motion, which rescales its hand "
+                        "now and then; default keep all)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def register(sub):
+    p = sub.add_parser("fit-finger", help="fit a finger to landmark recordings",
+                       description=_FIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("file", metavar="FILE", help="a recording of the five landmarks")
+    p.add_argument("-o", "--output", metavar="OUT.toml",
+                   help="write the fitted finger (with --model both: OUT.toml the elliptic, "
+                        "OUT.circular.toml the circular)")
+    p.add_argument("--model", choices=[*MODELS, "both"], default="elliptic",
+                   help="joint model to fit (default elliptic)")
+    p.add_argument("--frames", metavar="A:B",
+                   help="the frames to fit, 1-based and inclusive (default all)")
+    _add_fit_options(p)
+    p.add_argument("--json", action="store_true",
+                   help="print the numbers as JSON instead of the summary")
+    p.set_defaults(func=run_fit)
+
+    t = sub.add_parser("track", help="IK of a recorded fingertip path, checked at the PIP and DIP",
+                       description=_TRACK_HELP,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    t.add_argument("file", metavar="FILE", help="a recording of the five landmarks")
+    t.add_argument("--frames", metavar="A:B", required=True,
+                   help="the frames to track, 1-based and inclusive (e.g. 3030:3200)")
+    t.add_argument("--finger", default="fit", metavar="FILE|fit|paper",
+                   help="the finger: 'fit' (fitted to the rest of FILE; default), 'paper', "
+                        "'paper-elliptic' or a TOML file")
+    t.add_argument("--mapping", choices=["fit", "paper"], default="fit",
+                   help="into the finger's frame by registration (fit, default) or the "
+                        "authors' offset (paper)")
+    t.add_argument("--model", choices=MODELS, default="elliptic",
+                   help="with --finger fit: the joint model (default elliptic)")
+    _add_fit_options(t)
+    t.add_argument("--json", action="store_true",
+                   help="print the numbers as JSON instead of the summary")
+    t.add_argument("-o", "--output", metavar="OUT",
+                   help="write each frame's numbers (.csv) or the summary numbers (.json)")
+    t.set_defaults(func=run_track)
+
+
+# ---------------------------------------------------------------------- shared
+
+
+def load_landmarks(path):
+    """(landmarks (n, 5, 3) mm with NaN where dropped, mask (n, 5)) from any recording."""
+    from ..io import read_recording
+
+    path = Path(path)
+    if not path.is_file():
+        raise CondyleError(f"{path}: no such file.")
+    rec = read_recording(path)
+    markers = np.asarray(rec.markers, dtype=float)
+    names = list(rec.names)
+    if all(n in names for n in LANDMARK_NAMES):
+        idx = [names.index(n) for n in LANDMARK_NAMES]
+    elif len(names) == len(LANDMARK_NAMES):
+        idx = list(range(len(names)))  # taken in order: base, MCP, PIP, DIP, tip
+    else:
+        raise CondyleError(
+            f"{path}: expected the five landmarks {', '.join(LANDMARK_NAMES)}, found "
+            f"{len(names)} markers ({', '.join(names)})."
+        )
+    mask = None if rec.mask is None else np.asarray(rec.mask, dtype=bool)[:, idx]
+    return markers[:, idx], mask
+
+
+def _check_options(args):
+    if not 0 <= args.holdout < 1:
+        raise CondyleError(f"--holdout {args.holdout}: expected a fraction in [0, 1).")
+    if args.length_tolerance is not None and not args.length_tolerance > 0:
+        raise CondyleError(f"--length-tolerance {args.length_tolerance}: expected a positive "
+                           "fraction.")
+
+
+def _length_warning(landmarks, args):
+    """A note when the bones vary, which a fixed finger cannot follow."""
+    if args.length_tolerance is not None:
+        return None
+    d = landmark_distances(landmarks)
+    d = d[np.all(np.isfinite(d), axis=1)]
+    if not len(d):
+        return None
+    spread = float(np.max(np.abs(d / np.median(d, axis=0) - 1)))
+    if spread > 0.01:
+        return (f"note: the recorded bones vary by up to {100 * spread:.1f}% of their median; "
+                "--length-tolerance leaves such frames out of the fit")
+    return None
+
+
+def _write_json(path, payload):
+    text = json.dumps(payload, indent=2, allow_nan=False) + "\n"
+    if path is None:
+        sys.stdout.write(text)
+        return
+    with atomic_write(path) as fh:
+        fh.write(text)
+
+
+def _clean(obj):
+    """Replace NaN floats (no JSON literal) by None, recursively."""
+    if isinstance(obj, float):
+        return None if not np.isfinite(obj) else obj
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def _frames(args, n):
+    from ..track import parse_frames
+
+    if args.frames is None:
+        return 1, n
+    return parse_frames(args.frames, n)
+
+
+# ---------------------------------------------------------------------- fit-finger
+
+
+def run_fit(args):
+    _check_options(args)
+    out = output_path(args.output)
+    if out is not None and out.suffix.lower() != ".toml":
+        raise CondyleError(f"-o {args.output}: expected a .toml file for the finger.")
+    landmarks, mask = load_landmarks(args.file)
+    first, last = _frames(args, len(landmarks))
+    landmarks = landmarks[first - 1:last]
+    mask = None if mask is None else mask[first - 1:last]
+    models = MODELS if args.model == "both" else (args.model,)
+    fits = {}
+    for model in models:
+        fits[model] = fit_finger(landmarks, model, mask=mask, registration=args.registration,
+                                 holdout=args.holdout, length_tolerance=args.length_tolerance,
+                                 quiet=args.quiet)
+    written = []
+    if out is not None:
+        for model, fit in fits.items():
+            path = out if model == models[0] else out.with_suffix(f".{model}.toml")
+            fit.finger.to_file(path)
+            written.append(str(path))
+    if args.json:
+        payload = {"file": str(args.file), "frames": [first, last],
+                   "fits": {m: f.to_dict() for m, f in fits.items()}, "written": written}
+        _write_json(None, _clean(payload))
+        return 0
+    print(f"{args.file}: frames {first}-{last}, registration {args.registration}")
+    note = _length_warning(landmarks, args)
+    if note:
+        print(note)
+    for fit in fits.values():
+        print(fit.summary())
+    if len(fits) == 2:
+        e, c = fits["elliptic"], fits["circular"]
+        better = "elliptic" if e.holdout_rms < c.holdout_rms else "circular"
+        print(f"held-out rms: elliptic {e.holdout_rms:.4f} mm, circular {c.holdout_rms:.4f} mm "
+              f"({better} lower)")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+# ---------------------------------------------------------------------- track
+
+
+def run_track(args):
+    from ..fit.register import register_finger
+    from ..track import track
+
+    _check_options(args)
+    out = output_path(args.output)
+    if out is not None and out.suffix.lower() not in (".csv", ".json"):
+        raise CondyleError(f"-o {args.output}: expected a .csv or .json file.")
+    landmarks, mask = load_landmarks(args.file)
+    first, last = _frames(args, len(landmarks))
+    fit = None
+    if args.finger == "fit":
+        seg = np.zeros(len(landmarks), dtype=bool)
+        seg[first - 1:last] = True
+        fit = fit_finger(landmarks, args.model, mask=mask, holdout=seg,
+                         registration=args.registration, length_tolerance=args.length_tolerance,
+                         quiet=args.quiet)
+        finger = fit.finger
+    else:
+        finger = load_finger(args.finger)
+    if args.mapping == "paper":
+        mapping = "paper"
+    elif fit is not None:
+        mapping = fit.transform
+    else:
+        per_frame = args.registration != "rigid"
+        mapping = register_finger(
+            landmarks, mask=mask, per_frame=per_frame,
+            plane="frame" if args.registration == "per-frame-plane" else "recording",
+        ).transform
+    res = track(finger, landmarks, mapping=mapping, frames=(first, last))
+
+    payload = res.to_dict()
+    payload["file"] = str(args.file)
+    payload["finger"] = args.finger
+    if fit is not None:
+        payload["fit"] = fit.to_dict()
+    if out is not None:
+        if out.suffix.lower() == ".csv":
+            columns, values = res.table()
+            write_table(out, columns, values,
+                        comment=f"condyle track {args.file} --frames {first}:{last}: "
+                                f"{res.message}")
+        else:
+            _write_json(out, _clean(payload))
+    if args.json:
+        _write_json(None, _clean(payload))
+        return 0
+    finger_text = args.finger if fit is None else f"fitted {args.model} ({fit.message})"
+    print(f"{args.file}: finger {finger_text}")
+    if fit is not None:
+        note = _length_warning(landmarks, args)
+        if note:
+            print(note)
+    print(res.summary())
+    if out is not None:
+        print(f"wrote {out}")
+    return 0

@@ -1,0 +1,186 @@
+"""``condyle fit-finger`` and ``condyle track``: summaries, files, JSON, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from condyle import Finger
+from condyle.cli import main
+from condyle.track import TRACK_COLUMNS
+
+TRUTH = Finger.from_paper([7, 7, 7, 7, 3, 3, 3, 3, 90, 35, 25, 20], alpha=1.5)
+
+
+def _leap_file(path, n=80, seed=0, finger=TRUTH):
+    """A Leap Motion text file (15 columns) of a synthetic finger in a device frame.
+
+    The poses keep the fingertip well away from the palm's y axis, where theta1
+    from the tip alone is ill-conditioned (a curled finger).
+    """
+    rng = np.random.default_rng(seed)
+    t3 = rng.uniform(0.1, 0.9, n)
+    theta = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(0.1, 0.8, n),
+                             t3, t3 / finger.alpha])
+    R = Rotation.random(random_state=rng).as_matrix()
+    lm = finger.landmarks(theta) @ R.T + [10.0, 150.0, 60.0]
+    np.savetxt(path, lm.reshape(n, 15), fmt="%.6f", delimiter=" ")
+    return path
+
+
+@pytest.fixture
+def leap(tmp_path):
+    return _leap_file(tmp_path / "finger.txt")
+
+
+# ---------------------------------------------------------------------- fit-finger
+
+
+def test_fit_finger_writes_a_finger_and_a_summary(leap, tmp_path, capsys):
+    out = tmp_path / "fitted.toml"
+    assert main(["fit-finger", str(leap), "-o", str(out), "--model", "circular", "--quiet"]) == 0
+    text = capsys.readouterr()
+    assert "circular finger: converged" in text.out and f"wrote {out}" in text.out
+    assert text.err == ""
+    finger = Finger.from_file(out)
+    assert finger.is_circular and finger.alpha == pytest.approx(1.5, abs=0.01)
+    np.testing.assert_allclose(finger.to_paper()[8:], TRUTH.to_paper()[8:], atol=0.05)
+
+
+def test_fit_finger_both_models_and_json(leap, tmp_path, capsys):
+    out = tmp_path / "f.toml"
+    assert main(["fit-finger", str(leap), "-o", str(out), "--model", "both", "--json",
+                 "--quiet", "--registration", "rigid"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert set(payload["fits"]) == {"elliptic", "circular"}
+    assert payload["written"] == [str(out), str(tmp_path / "f.circular.toml")]
+    assert Finger.from_file(tmp_path / "f.circular.toml").is_circular
+    assert payload["fits"]["circular"]["rms_mm"] < 0.05
+
+
+def test_fit_finger_progress_bar_unless_quiet(leap, capsys):
+    assert main(["fit-finger", str(leap), "--model", "circular"]) == 0
+    assert "fit-finger circular" in capsys.readouterr().err
+
+
+def test_fit_finger_frames_and_length_note(tmp_path, capsys):
+    path = tmp_path / "scaled.txt"
+    _leap_file(path, n=60)
+    data = np.loadtxt(path).reshape(-1, 5, 3)
+    data[40:] = data[40:, 1:2] + 0.95 * (data[40:] - data[40:, 1:2])
+    np.savetxt(path, data.reshape(60, 15))
+    assert main(["fit-finger", str(path), "--model", "circular", "--quiet"]) == 0
+    assert "--length-tolerance" in capsys.readouterr().out
+    assert main(["fit-finger", str(path), "--model", "circular", "--quiet", "--frames", "1:40",
+                 "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["frames"] == [1, 40] and payload["fits"]["circular"]["n_frames"] == 40
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["-o", "out.csv"], "expected a .toml"),
+        (["-o", "no/such/dir/f.toml"], "does not exist"),
+        (["--holdout", "1.5"], "--holdout"),
+        (["--length-tolerance", "-1"], "--length-tolerance"),
+        (["--frames", "5:2"], "1 <= A <= B"),
+        (["--frames", "1:999"], "only 80 frames"),
+    ],
+)
+def test_fit_finger_option_errors(leap, tmp_path, capsys, monkeypatch, extra, match):
+    monkeypatch.chdir(tmp_path)
+    assert main(["fit-finger", str(leap), "--quiet", *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("condyle fit-finger: error:") and match in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not list(tmp_path.glob("*.toml"))
+
+
+def test_fit_finger_file_errors(tmp_path, capsys):
+    assert main(["fit-finger", str(tmp_path / "absent.txt")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.txt"
+    bad.write_text(" ".join(["1.0"] * 15) + "\n" + " ".join(["1.0"] * 14 + ["x"]) + "\n")
+    assert main(["fit-finger", str(bad), "-o", str(tmp_path / "f.toml")]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "line 2" in err and "Traceback" not in err
+    assert not (tmp_path / "f.toml").exists()
+    four = tmp_path / "four.csv"
+    four.write_text("frame,a_x,a_y,a_z,b_x,b_y,b_z\n1,0,0,0,1,1,1\n")
+    assert main(["fit-finger", str(four)]) == 2
+    assert "expected the five landmarks" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- track
+
+
+def test_track_with_a_fitted_finger_writes_csv(leap, tmp_path, capsys):
+    out = tmp_path / "track.csv"
+    assert main(["track", str(leap), "--frames", "61:80", "--quiet", "--model", "circular",
+                 "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "fitted circular" in text and "PIP error" in text and f"wrote {out}" in text
+    lines = [ln for ln in out.read_text().splitlines() if not ln.startswith("#")]
+    assert lines[0].split(",") == list(TRACK_COLUMNS)
+    values = np.loadtxt(out, delimiter=",", comments="#", skiprows=2)
+    assert values.shape == (20, len(TRACK_COLUMNS))
+    np.testing.assert_array_equal(values[:, 0], np.arange(61, 81))
+    assert values[:, 11].max() < 1e-4  # the fingertip
+    assert values[:, 12].max() < 0.05  # the PIP: a fitted, held-out prediction
+
+
+def test_track_paper_finger_and_mapping_json(leap, tmp_path, capsys):
+    assert main(["track", str(leap), "--frames", "1:10", "--finger", "paper", "--mapping",
+                 "paper", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["mapping"] == "paper" and payload["finger"] == "paper"
+    assert payload["n_frames"] == 10 and "fit" not in payload
+    out = tmp_path / "t.json"
+    assert main(["track", str(leap), "--frames", "1:10", "--finger", "paper", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["mapping"] == "transform"
+
+
+def test_track_with_a_finger_file(leap, tmp_path, capsys):
+    toml = TRUTH.to_file(tmp_path / "truth.toml")
+    assert main(["track", str(leap), "--frames", "1:30", "--finger", str(toml), "--json",
+                 "--registration", "rigid"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    # The true finger, registered by the landmarks: the PIP and DIP land where recorded
+    # (up to the registration's small tilt by the abduction).
+    assert payload["landmark_rms_mm"]["pip"] < 1.0
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--frames", "1:500"], "only 80 frames"),
+        (["--frames", "x"], "A:B"),
+        (["--frames", "1:5", "--finger", "nofile.toml"], "no such file"),
+        (["--frames", "1:5", "-o", "out.txt"], "expected a .csv or .json"),
+    ],
+)
+def test_track_errors(leap, tmp_path, capsys, monkeypatch, extra, match):
+    monkeypatch.chdir(tmp_path)
+    assert main(["track", str(leap), "--quiet", *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("condyle track: error:") and match in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("out*"))
+
+
+def test_track_requires_frames(leap, capsys):
+    with pytest.raises(SystemExit):
+        main(["track", str(leap)])
+    assert "--frames" in capsys.readouterr().err
+
+
+def test_track_real_square(data_dir, capsys):
+    path = data_dir / "rectangular.txt"
+    assert main(["track", str(path), "--frames", "750:1050", "--finger", "paper", "--mapping",
+                 "paper", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["n_frames"] == 301 and payload["landmark_rms_mm"]["pip"] > 50
