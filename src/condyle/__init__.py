@@ -4,7 +4,7 @@ Lengths in millimetres, angles in radians (degrees only at the edges, when
 asked for explicitly).
 """
 
-from . import ik, io, trajectories, workspace
+from . import fit, ik, io, track, trajectories, workspace
 from ._validation import CondyleError, DataFileError
 from .finger import FRAME_NAMES, JOINT_NAMES, LANDMARK_NAMES, Finger
 from .joint import EllipticJoint, ellipse_contact, ellipse_contact_derivative
@@ -24,9 +24,11 @@ __all__ = [
     "__version__",
     "ellipse_contact",
     "ellipse_contact_derivative",
+    "fit",
     "ik",
     "io",
     "sample_workspace",
+    "track",
     "trajectories",
     "workspace",
 ]
