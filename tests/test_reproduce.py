@@ -173,11 +173,14 @@ def test_reproduce_rejects_bad_arguments(tmp_path):
 
 def test_the_registry_names_every_experiment_of_the_paper():
     names = [e.name for e in EXPERIMENTS]
-    assert len(set(names)) == len(names)
-    assert {"model", "workspace", "dip"} <= set(names)
+    assert names == ["model", "workspace", "ik_heart", "ik_circle", "dip", "leap_circle",
+                     "leap_square", "animation"]
     needs = {e.name: e.needs for e in EXPERIMENTS}
     assert needs["dip"] == ("Data1.mat",)
-    assert PUBLISHED["dip_mse_ellipse"] == "0.0196" and PUBLISHED["dip_ratio"] == "81.7 %"
+    assert needs["leap_circle"] == ("Circle.txt",) and needs["leap_square"] == ("rectangular.txt",)
+    assert PUBLISHED["dip_mse_ellipse"] == "0.0196" and PUBLISHED["dip_mse_circle"] == "0.0244"
+    assert PUBLISHED["dip_ratio"] == "81.7 %"
+    assert PUBLISHED["pcl_heart"] == "\u00b12 mm" and PUBLISHED["pcl_circle"] == "maximum 6 mm"
 
 
 # ---------------------------------------------------------------------- the paper's experiments
@@ -192,27 +195,94 @@ def test_simulated_experiments_write_their_figures(tmp_path):
     assert model["fk_check_max_error_mm"] < 1e-9
 
 
-def test_dip_on_the_recording_reproduces_the_published_numbers(tmp_path, data_dir):
-    report = reproduce(data_dir, tmp_path, experiments=["dip"])
+def test_ik_experiments_quote_the_paper_beside_both_methods(tmp_path):
+    report = reproduce(None, tmp_path, experiments=["ik_heart", "ik_circle"])
     assert report.success, report.message
-    rows = {r.quantity: r for r in report.outcomes[0].result.rows}
-    assert rows["MSE of the circle"].ours_paper == pytest.approx(0.0244, abs=5e-5)
-    assert rows["MSE of the ellipse"].ours_paper == pytest.approx(0.0196, abs=5e-5)
-    assert rows["MSE of the ellipse"].ours_better < rows["MSE of the ellipse"].ours_paper
-    assert_figure(tmp_path / "dip_fit.png", (1300, 550))
+    heart, circle = ({r.quantity: r for r in o.result.rows} for o in report.outcomes)
+    for rows in (heart, circle):
+        pcl = rows["largest fingertip error, point-cloud IK"]
+        assert 1.0 < pcl.ours_paper < 8.0  # a cloud of 8000 poses is millimetres apart
+        assert rows["largest fingertip error, root-finding IK"].ours_paper < 1e-9
+    assert heart["largest fingertip error, point-cloud IK"].paper == "\u00b12 mm"
+    assert heart["largest fingertip error, point-cloud IK"].ours_better < 1e-9
+    # part of the circle needs a hyperextended MCP: exact without the limits only
+    assert circle["points solved exactly"].ours_paper == 361
+    assert circle["points solved exactly"].ours_better == 258
+    for name in ("ik_heart.png", "ik_circle.png"):
+        assert_figure(tmp_path / name, (1700, 1000))
     md = (tmp_path / "report.md").read_text()
-    assert "| 0.0196 | 0.0196 |" in md and "| 0.0244 | 0.0244 |" in md and "81.7 %" in md
+    assert "| IK heart (Fig. 7) | largest fingertip error, point-cloud IK | \u00b12 mm |" in md
+    assert "| maximum 6 mm |" in md
+
+
+def _write_leap_text(path, n_rows, bad_row=None):
+    """A synthetic Leap Motion file: rows of 15 numbers, one short row if asked."""
+    rng = np.random.default_rng(7)
+    lines = []
+    for i in range(n_rows):
+        values = rng.normal(0, 30, 15 if i != bad_row else 11)
+        lines.append(" ".join(f"{v:.4f}" for v in values))
+    path.write_text("\n".join(lines) + "\n")
 
 
 def test_corrupt_and_truncated_recordings_fail_alone(tmp_path):
     data = tmp_path / "data"
     data.mkdir()
     (data / "Data1.mat").write_bytes(b"MATLAB 5.0 MAT-file, truncated")
-    report = reproduce(data, tmp_path / "out", experiments=["model", "dip"])
+    _write_leap_text(data / "Circle.txt", 40, bad_row=23)  # truncated mid-row at line 24
+    report = reproduce(data, tmp_path / "out",
+                       experiments=["model", "dip", "leap_circle", "leap_square"])
     status = {o.name: o for o in report.outcomes}
     assert status["model"].status == OK
     assert status["dip"].status == FAILED
     assert "Data1.mat" in status["dip"].reason and "MATLAB" in status["dip"].reason
+    assert status["leap_circle"].status == FAILED
+    assert "Circle.txt, line 24, column 12" in status["leap_circle"].reason
+    assert status["leap_square"].status == SKIPPED
+    assert status["leap_square"].reason.startswith("needs rectangular.txt, not found in")
     assert not report.success
     md = (tmp_path / "out" / "report.md").read_text()
-    assert "`dip` failed:" in md and "Data1.mat" in md
+    assert "`dip` failed:" in md and "`leap_circle` failed:" in md
+    assert "`leap_square` skipped:" in md and "Exit status 1." in md
+
+
+def test_a_recording_too_short_for_the_paper_s_frames_fails_with_the_reason(tmp_path):
+    _write_leap_text(tmp_path / "Circle.txt", 50)
+    report = reproduce(tmp_path, tmp_path / "out", experiments=["leap_circle"])
+    outcome = report.outcomes[0]
+    assert outcome.status == FAILED
+    assert "3030" in outcome.reason and "only 50 frames" in outcome.reason
+    assert outcome.reason.endswith(f"(while reading {tmp_path / 'Circle.txt'})")
+
+
+def test_the_whole_reproduction_on_the_recordings(tmp_path, data_dir):
+    lines = []
+    report = reproduce(data_dir, tmp_path, progress=lines.append)
+    assert report.success, report.message
+    assert not report.skipped
+    assert report.seconds < 60.0
+    assert len(lines) == 2 * len(EXPERIMENTS)
+    rows = {(o.name, r.quantity): r for o in report.outcomes for r in o.result.rows}
+    dip = {q: r for (n, q), r in rows.items() if n == "dip"}
+    assert dip["MSE of the circle"].ours_paper == pytest.approx(0.0244, abs=5e-5)
+    assert dip["MSE of the ellipse"].ours_paper == pytest.approx(0.0196, abs=5e-5)
+    assert dip["MSE of the ellipse"].ours_better < dip["MSE of the ellipse"].ours_paper
+    for run in ("leap_circle", "leap_square"):
+        pip = rows[(run, "PIP error, rms (the IK never sees it)")]
+        assert pip.ours_paper > 20.0 and pip.ours_better < 1.0
+        assert rows[(run, "fingertip error, rms")].ours_better < 1e-6
+    assert rows[("leap_circle", "fingertip error, rms")].ours_paper < 1e-6
+    sizes = {"dip_fit.png": (1300, 550), "leap_circle.png": (1200, 950),
+             "leap_square.png": (1200, 950)}
+    for name, size in sizes.items():
+        assert_figure(tmp_path / name, size)
+    figures = [p for o in report.outcomes for p, _ in o.result.figures]
+    assert len(figures) == 9 and all(p.is_file() for p in figures)
+    with Image.open(tmp_path / "heart.gif") as im:
+        assert im.n_frames == 60
+    md = (tmp_path / "report.md").read_text()
+    for printed in ("0.0196", "0.0244", "81.7 %", "\u00b12 mm", "maximum 6 mm",
+                    "\"very high accuracy\" (no number printed)"):
+        assert f"| {printed} |" in md
+    page = (tmp_path / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 8 and "data:image/gif;base64," in page

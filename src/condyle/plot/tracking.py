@@ -95,7 +95,7 @@ def plot_tracking(runs, *, title=None):
         ax.set_title(f"({'abcdefgh'[2 * row + 1]}) {name}: distance from the recording",
                      fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right")
+        ax.legend(fontsize=8, loc="best")
     if title:
         fig.suptitle(title)
     return fig

@@ -39,6 +39,11 @@ PUBLISHED = {
 SEED = 20200
 #: The paper's workspace size.
 WORKSPACE_SAMPLES = 8000
+#: The Leap Motion fits use every this-many-th untracked frame: 4 gives the same fingers to
+#: a few hundredths of a mm as every frame does, four times faster.
+LEAP_FIT_STRIDE = 4
+#: A tracked frame counts as reached when the model's fingertip is this close, mm.
+LEAP_REACHED_MM = 1e-6
 #: Frames and resolution of the report's animation (small: the HTML embeds it).
 ANIMATION_FRAMES = 60
 ANIMATION_DPI = 64
@@ -320,6 +325,83 @@ def run_dip(ctx):
     return Result(paragraph, rows=rows, figures=(figure,), numbers=exp.to_dict())
 
 
+# ---------------------------------------------------------------------- Leap Motion (Fig. 12)
+def _track_run(res, label):
+    err = res.landmark_error
+    return {"recorded": res.target, "simulated": res.tip, "label": label,
+            "errors": {"pip": err[:, 2], "dip": err[:, 3]}}
+
+
+def _run_leap(ctx, name):
+    from ..experiments.leap import LEAP_TRAJECTORIES, leap_experiment
+    from ..plot import plot_tracking
+
+    file, (first, last) = LEAP_TRAJECTORIES[name]
+    exp = leap_experiment(ctx.data_dir, trajectories=(name,), fit_stride=LEAP_FIT_STRIDE)
+    run = exp[name]
+    paper, ell, circ = run.paper, run.tracks["elliptic"], run.tracks["circular"]
+    fit_e, fit_c = run.fits["elliptic"], run.fits["circular"]
+    fig = plot_tracking({
+        "paper's procedure":
+            _track_run(paper, "simulation finger, tip - MCP + (0, 65, 140)"),
+        "condyle":
+            _track_run(ell, "elliptic finger fitted to the rest, registered"),
+    }, title=f"Leap Motion {name}: {file}, frames {first}-{last} ({len(paper.frames)} frames)")
+    figure = ctx.save(fig, f"leap_{name}.png",
+                      f"Leap Motion tracking of the {name} (Fig. 12): the recorded fingertip "
+                      "against the model's (left) and the distance of the model's fingertip, PIP "
+                      "and DIP from the recorded ones per frame (right); top the paper's "
+                      "procedure, bottom condyle's fitted and registered finger.")
+    rows = (
+        Row("fingertip error, rms", PUBLISHED["leap"], paper.tip_rms, ell.tip_rms, unit="mm",
+            procedure="simulation finger, hand-picked offset / fitted elliptic finger, "
+                      "registered"),
+        Row("fingertip error, largest", PUBLISHED["leap"], float(paper.tip_error.max()),
+            float(ell.tip_error.max()), unit="mm", procedure="as above"),
+        Row("PIP error, rms (the IK never sees it)", "not reported", paper.pip_rms,
+            ell.pip_rms, unit="mm", procedure="as above"),
+        Row("DIP error, rms (the IK never sees it)", "not reported", paper.dip_rms,
+            ell.dip_rms, unit="mm", procedure="as above"),
+        Row("PIP and DIP error, rms, fitted fingers", "not reported",
+            float(np.hypot(circ.pip_rms, circ.dip_rms) / np.sqrt(2)),
+            float(np.hypot(ell.pip_rms, ell.dip_rms) / np.sqrt(2)), unit="mm",
+            procedure="fitted circular finger / fitted elliptic finger"),
+    )
+    n = len(paper.frames)
+    within = int(paper.within_limits.sum())
+    reached = int(np.count_nonzero(paper.tip_error <= LEAP_REACHED_MM))
+    paragraph = (
+        f"{file}, frames {first}-{last}: {n} frames (the paper: "
+        f"{PUBLISHED[f'leap_{name}_points']}). The paper prints no tracking error, only that "
+        f"the simulation has {PUBLISHED['leap']}. Its procedure (fingertip minus MCP plus "
+        "(0, 65, 140) mm, no rotation, the simulation finger) makes the fingertip error vanish "
+        f"wherever the IK reaches the target; it reaches {reached} of {n} frames, so the "
+        f"fingertip error is {paper.tip_rms:.2g} mm rms, {paper.tip_error.max():.2g} mm at "
+        f"most, with {within} of {n} poses within the joint "
+        "limits. But the same angles put the PIP and DIP where the recording does not: "
+        f"{paper.pip_rms:.0f} and {paper.dip_rms:.0f} mm rms off, because the device's axes "
+        "are not the finger's and the bones are not the paper's. condyle fits the finger "
+        f"(bone lengths and semi-axes) to the rest of the recording, every {LEAP_FIT_STRIDE}th "
+        f"frame outside the tracked ones (fit rms {fit_e.rms:.3f} mm; on the held-out "
+        f"tracked frames {fit_e.holdout_rms:.3f} mm), registers each frame into the finger's "
+        f"frame, and tracks: fingertip rms {ell.tip_rms:.2g} mm with PIP {ell.pip_rms:.2f} "
+        f"and DIP {ell.dip_rms:.2f} mm rms. The fitted circular finger tracks with PIP "
+        f"{circ.pip_rms:.2f} and DIP {circ.dip_rms:.2f} mm rms (its fit {fit_c.rms:.3f} mm, "
+        f"held out {fit_c.holdout_rms:.3f} mm)."
+    )
+    return Result(paragraph, rows=rows, figures=(figure,), numbers=run.to_dict())
+
+
+def run_leap_circle(ctx):
+    """Leap Motion tracking of the circle (Circle.txt), the paper's way and condyle's."""
+    return _run_leap(ctx, "circle")
+
+
+def run_leap_square(ctx):
+    """Leap Motion tracking of the square (rectangular.txt), the paper's way and condyle's."""
+    return _run_leap(ctx, "square")
+
+
 # ---------------------------------------------------------------------- animation
 def run_animation(ctx):
     """The elliptic finger drawing the paper's heart, as a GIF."""
@@ -355,6 +437,10 @@ EXPERIMENTS = (
                label="IK circle (Fig. 8)"),
     Experiment("dip", "The DIP joint fitted by a circle and an ellipse (Fig. 10)", run_dip,
                needs=("Data1.mat",), label="DIP fit (Fig. 10)"),
+    Experiment("leap_circle", "Leap Motion tracking of the circle (Fig. 12)", run_leap_circle,
+               needs=("Circle.txt",), label="Leap circle (Fig. 12)"),
+    Experiment("leap_square", "Leap Motion tracking of the square (Fig. 12)", run_leap_square,
+               needs=("rectangular.txt",), label="Leap square (Fig. 12)"),
     Experiment("animation", "The finger drawing the heart (animation)", run_animation,
                label="animation"),
 )

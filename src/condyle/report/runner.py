@@ -240,15 +240,18 @@ def _missing(experiment, data_dir):
 def _reason(exc, experiment, data_dir):
     """One line saying why an experiment failed.
 
-    condyle's own errors already name the file, line and column; anything
-    else is named by its type, and, for an experiment on recorded data, the
-    files it was reading are added so that the line still says where.
+    condyle's own errors say what is wrong, and for a bad file its path, line
+    and column; anything else is named by its type. When the line does not
+    name the experiment's data files, they are added, so that it always says
+    where.
     """
     text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
     if isinstance(exc, CondyleError):
-        return text or type(exc).__name__
-    reason = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
-    if experiment.needs and data_dir is not None:
+        reason = text or type(exc).__name__
+    else:
+        reason = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+    if experiment.needs and data_dir is not None and not any(
+            n in reason for n in experiment.needs):
         files = ", ".join(str(Path(data_dir) / n) for n in experiment.needs)
         reason += f" (while reading {files})"
     return reason
