@@ -85,7 +85,7 @@ def test_document_renders_the_same_content_twice(tmp_path):
     doc.bullets(["one"])
     doc.preformatted("Traceback <x>")
     md, page = doc.markdown(), doc.html()
-    assert "## Part \u2014 failed" in md and "![a red square](f.png)" in md
+    assert "## Part \u2014 failed" in md and "![f.png](f.png)" in md and "*a red square*" in md
     assert "y\\|z" in md and "|---|---:|" in md
     assert "<script>" not in page and "&lt;script&gt;" in page
     assert "<code>b</code>" in page and "<em>c</em>" in page

@@ -122,7 +122,7 @@ class Document:
                     link = path.relative_to(base).as_posix()
                 except ValueError:
                     link = path.as_posix()
-                out += [f"![{caption}]({link})", "", f"*{caption}*", ""]
+                out += [f"![{path.name}]({link})", "", f"*{caption}*", ""]
             elif kind == "pre":
                 out += ["```", block[1].rstrip("\n"), "```", ""]
         return "\n".join(out)

@@ -33,6 +33,8 @@ PUBLISHED = {
     "leap_circle_points": "160 points",
     "leap_square_points": "300 points",
     "workspace_samples": "around 8000",
+    "ik_points_heart": "628 points",  # "We have taken 628 points from 'heart' trajectory"
+    "ik_points_circle": "360 points",  # "and 360 points from circle trajectory"
 }
 
 #: Seed of every random draw in the report, so that two runs agree.
@@ -218,12 +220,13 @@ def _run_ik(ctx, name):
             float(free.residual.max()), float(solved.max()) if solved.size else None,
             unit="mm", procedure="Newton, limits ignored / Newton within the limits "
                                  "(the points it solves)"),
-        Row("points solved exactly", f"{n} points, limits not discussed", float(exact_free),
+        Row("points solved exactly", f"{PUBLISHED[f'ik_points_{name}']} (limits not discussed)",
+            float(exact_free),
             float(bounded.n_converged), fmt=".0f",
             procedure="Newton, limits ignored / Newton within the limits"),
     )
     paragraph = (
-        f"The paper's {name}, {n} points (the paper counts {628 if name == 'heart' else 360}; "
+        f"The paper's {name}, {n} points (the paper counts {PUBLISHED[f'ik_points_{name}']}; "
         "its definitions include both ends), on the simulation finger (circular joints, "
         f"alpha = {finger.alpha:g}). The point-cloud look-up (Algorithm 3, the nearest of "
         f"{WORKSPACE_SAMPLES} random poses drawn as in Algorithm 1) misses by up to "
