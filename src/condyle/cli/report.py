@@ -46,6 +46,9 @@ on the simulated experiments alone; then prints where the report is.
 
 
 def register(sub):
+    from ..report.paper import EXPERIMENTS
+
+    names = ", ".join(e.name for e in EXPERIMENTS)
     r = sub.add_parser("reproduce", help="run the paper's experiments and write the report",
                        description=_REPRODUCE_HELP,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -54,7 +57,7 @@ def register(sub):
     r.add_argument("-o", "--output", metavar="DIR", default=REPRODUCE_OUT,
                    help=f"output folder, created if needed (default: {REPRODUCE_OUT})")
     r.add_argument("--only", metavar="NAME[,NAME...]",
-                   help="run only these experiments (names as in the progress lines)")
+                   help=f"run only these experiments, of: {names}")
     r.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     r.set_defaults(func=run_reproduce)
 
