@@ -116,3 +116,13 @@ def test_bad_arguments(tmp_path):
         read_optitrack_mat(tmp_path / "d.mat", units="parsec")
     with pytest.raises(CondyleError, match="at least one marker name"):
         read_optitrack_mat(tmp_path / "d.mat", names=[])
+
+
+@pytest.mark.parametrize("keep", [0, 10, 100])
+def test_cut_short_mat_file(tmp_path, rng, keep):
+    # Cut inside the header, scipy raises its own MatReadError: still one DataFileError.
+    f = tmp_path / "d.mat"
+    scipy.io.savemat(f, {"data1": rng.normal(size=(20, 6))})
+    f.write_bytes(f.read_bytes()[:keep])
+    with pytest.raises(DataFileError, match=r"d.mat: "):
+        read_optitrack_mat(f)

@@ -58,3 +58,15 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
 def test_write_shape_checked(tmp_path):
     with pytest.raises(CondyleError, match=r"shape \(n, 2\)"):
         write_table(tmp_path / "x.csv", ["a", "b"], [[1, 2, 3]])
+
+
+def test_atomic_write_gives_usual_permissions(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        with atomic_write(tmp_path / "out.txt") as fh:
+            fh.write("x")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "out.txt").stat().st_mode & 0o777 == 0o644

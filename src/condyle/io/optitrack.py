@@ -62,6 +62,7 @@ def read_optitrack_mat(path, *, variable="data1", names=OPTITRACK_NAMES, units="
            [3., 3., 3.]])
     """
     import scipy.io
+    from scipy.io.matlab import MatReadError
 
     path = Path(path)
     names = tuple(names)
@@ -76,12 +77,13 @@ def read_optitrack_mat(path, *, variable="data1", names=OPTITRACK_NAMES, units="
         raise DataFileError(
             path, "a MATLAB v7.3 (HDF5) file; save it with -v7 to read it here"
         ) from None
-    except (ValueError, TypeError, OSError, EOFError, IndexError, KeyError, zlib.error) as exc:
+    except (MatReadError, ValueError, TypeError, OSError, EOFError, IndexError, KeyError,
+            zlib.error) as exc:
         raise DataFileError(path, f"not a readable MATLAB .mat file ({exc})") from None
     if variable not in contents:
         try:
             found = [name for name, *_ in scipy.io.whosmat(path)]
-        except (ValueError, TypeError, OSError):
+        except (MatReadError, ValueError, TypeError, OSError):
             found = []
         listing = ", ".join(found) if found else "none"
         raise DataFileError(path, f"no variable {variable!r} (variables: {listing})")
