@@ -4,8 +4,7 @@ The recording's five landmarks per frame (metacarpal base, MCP, PIP, DIP,
 fingertip) are registered into the finger's frame 0
 (:func:`~condyle.fit.register.register_finger`); then the finger's
 parameters and every frame's joint angles are fitted together by nonlinear
-least squares (:func:`scipy.optimize.least_squares`, ``trf`` with a sparse
-Jacobian), minimising over all frames
+least squares (:func:`scipy.optimize.least_squares`), minimising over all frames
 
 * the distances of the model's PIP, DIP and fingertip (:meth:`Finger.landmarks`)
   from the recorded ones, mm;
@@ -16,9 +15,21 @@ Jacobian), minimising over all frames
   alpha * theta4)`` (mm per rad; real fingers do not obey the coupling
   exactly, so it is a preference, not a constraint), which is what fits alpha.
 
-The Jacobian is block sparse: a frame's four angles touch only that frame's
-residuals (analytic derivatives), the shared parameters touch all of them
-(forward differences, one vectorised evaluation per parameter).
+plus the shape priors below. The Jacobian is block sparse: a frame's four
+angles touch only that frame's residuals (analytic derivatives), the shared
+parameters touch all of them (forward differences, one vectorised evaluation
+per parameter). Two solvers use that structure (``solver=``):
+
+* ``"projection"`` (default): every frame's angles are eliminated by a
+  per-frame Levenberg-Marquardt (:func:`solve_angles`) and the outer least
+  squares runs on the shared parameters only, with Kaufman's projected
+  Jacobian assembled frame block by frame block (variable projection);
+* ``"sparse"``: one least squares over all unknowns with the CSR Jacobian of
+  that pattern (dogbox, lsmr). Same minimum; on ``Circle.txt`` every 8th frame
+  it takes 4.9 s against 1.7 s (``benchmarks/fit_finger.py``), and plain
+  ``jac_sparsity`` finite differences with trf do not converge in 200
+  evaluations (11.9 s): the MCP's flat valley makes a single trust region
+  over thousands of frames crawl.
 
 What the landmarks can and cannot identify
 ------------------------------------------
@@ -44,6 +55,12 @@ MCP. Semi-axes, lengths and alpha are fitted as logarithms, so they stay
 positive. Leap Motion's hand model is a revolute skeleton whose joints turn
 about the landmarks themselves, which both models can represent (circles,
 c1 = c2): its recordings cannot show an ellipse.
+
+Where the data leave a direction flat (the MCP's a1, c1, b2 and L1 share a
+valley: on ``Circle.txt`` without a prior the MCP ellipse collapses to a
+segment, b2 -> 0.02 mm, for a 0.001 mm gain), a weak prior residual
+``prior_weight * log(p_i / p_j)`` prefers circles centred at the landmarks:
+a1 = c1, c1 = c2, b2 = c2, b4 = c4, b5 = c5 (:data:`PRIOR_WEIGHT`, 1 mm).
 
 Held-out frames (contiguous blocks spread over the recording, because
 neighbouring frames are alike) are left out of the fit; their angles are then
