@@ -295,6 +295,7 @@ def run_dip(ctx):
                       "(b) each point's error (distance to the model point over its radius) "
                       "with the MSE of each fit.")
     solvers = ", ".join(f"{name} {fit.mse:.4f}" for name, fit in exp.paper_solvers.items())
+    free_c, free_e = exp.free["circle/metric"], exp.free["ellipse/metric"]
     rows = (
         Row("MSE of the ellipse", PUBLISHED["dip_mse_ellipse"], ep.mse, em.mse,
             fmt=".4f", procedure="the paper's one equation for (a, b) from (10, 5) / "
@@ -308,6 +309,9 @@ def run_dip(ctx):
             100 * exp.cv_paper.ratio, 100 * exp.cv_metric.ratio, unit="%", fmt=".1f",
             procedure=f"{exp.cv_metric.circle.k}-fold contiguous cross-validation, "
                       "paper's fits / least squares"),
+        Row("MSE with the centre of rotation fitted", "not done", free_c.mse, free_e.mse,
+            fmt=".4f", procedure="circle / ellipse, least squares of the paper's error "
+                                 "with the centre free"),
     )
     paragraph = (
         f"The fingertip relative to the intermediate phalanx, rows {exp.rows[0]}-{exp.rows[1]}, "
@@ -321,9 +325,18 @@ def run_dip(ctx):
         f"({0.0196 / 0.0244:.1%}). Fitting the semi-axes by least squares of the paper's own "
         f"error, a well-posed problem, gives MSE {em.mse:.4f} (a = {em.axes[0]:.2f}, "
         f"b = {em.axes[1]:.2f} mm), {100 * exp.ratio_metric:.1f} % of the best circle's "
-        f"{cm.mse:.4f}. On held-out frames the ellipse keeps its lead: "
+        f"{cm.mse:.4f}. On held-out frames the ellipse keeps its lead about that centre: "
         f"{100 * exp.cv_metric.ratio:.1f} % of the circle's MSE in "
-        f"{exp.cv_metric.circle.k}-fold cross-validation, so the gain is not over-fitting."
+        f"{exp.cv_metric.circle.k}-fold cross-validation, so the gain is not over-fitting. "
+        "Two caveats the paper does not make. Its measure compares each point with the "
+        "ellipse point whose parametric angle is the point's polar angle, so it is not zero "
+        "even on the ellipse itself and penalises eccentric ellipses. And the centre of "
+        "rotation decides the comparison: fitted rather than taken from the skin creases, the "
+        f"best circle's MSE falls to {free_c.mse:.4f} (r = {free_c.radius:.1f} mm, centre "
+        f"({free_c.centre[0]:.1f}, {free_c.centre[1]:.1f}) mm) and the ellipse's to "
+        f"{free_e.mse:.4f}, and in held-out geometric distance the two tie (ratio "
+        f"{exp.cv_free.ratio:.3f}): on this recording the ellipse's advantage says more about "
+        "where the centre was put than about the joint's shape."
     )
     return Result(paragraph, rows=rows, figures=(figure,), numbers=exp.to_dict())
 
@@ -390,7 +403,10 @@ def _run_leap(ctx, name):
         f"frame, and tracks: fingertip rms {ell.tip_rms:.2g} mm with PIP {ell.pip_rms:.2f} "
         f"and DIP {ell.dip_rms:.2f} mm rms. The fitted circular finger tracks with PIP "
         f"{circ.pip_rms:.2f} and DIP {circ.dip_rms:.2f} mm rms (its fit {fit_c.rms:.3f} mm, "
-        f"held out {fit_c.holdout_rms:.3f} mm)."
+        f"held out {fit_c.holdout_rms:.3f} mm). That the two are this close is expected: Leap "
+        "Motion's hand model is itself a skeleton of rigid bones turning about its joint "
+        "points, so its landmarks carry no trace of an elliptic joint; telling the models "
+        "apart needs markers on the bones, as in the DIP recording."
     )
     return Result(paragraph, rows=rows, figures=(figure,), numbers=run.to_dict())
 
