@@ -3,7 +3,9 @@
 A recording of a finger's landmarks (metacarpal base, MCP, PIP, DIP,
 fingertip per frame) gives a fingertip path. :func:`track` maps it into the
 finger's frame, solves the IK of every frame's fingertip with the PIP-DIP
-coupling (:func:`condyle.ik.solve`), and reports
+coupling as one path (:func:`condyle.ik.solve_path`: where a fingertip has
+several in-limit solutions, consecutive frames stay on one branch), and
+reports
 
 * the fingertip error, ``|fk(theta) - target|`` (what the paper reports, and
   near zero wherever the target is reachable: the IK is exact);
@@ -272,7 +274,8 @@ def _mapped(landmarks, mapping, sel):
     )
 
 
-def track(finger, landmarks, *, mapping=None, frames=None, method="newton", **ik_options):
+def track(finger, landmarks, *, mapping=None, frames=None, method="newton", continuous=True,
+          **ik_options):
     """Solve the IK of a recorded fingertip path and compare the whole finger with the recording.
 
     Parameters
@@ -292,8 +295,18 @@ def track(finger, landmarks, *, mapping=None, frames=None, method="newton", **ik
         (:func:`parse_frames`); default all.
     method : str
         IK method (:func:`condyle.ik.solve`); default ``"newton"``.
+    continuous : bool
+        With ``"newton"``, solve the frames as one path
+        (:func:`condyle.ik.solve_path`, the default): a frame whose solution
+        jumps from the previous frame's by more than
+        :data:`condyle.ik.path.MAX_JUMP` (20 degrees over the four angles)
+        takes an exact solution near the previous frame's where one exists,
+        so that the finger stays on one branch where a fingertip has several
+        in-limit solutions. False solves every frame on its own.
     **ik_options
-        Passed to :func:`condyle.ik.solve`. With ``"newton"`` and no
+        Passed to :func:`condyle.ik.solve` (or :func:`condyle.ik.solve_path`,
+        which takes ``theta0``, a pose near the first frame, ``max_jump``
+        and the Newton options). With ``"newton"`` and no
         ``respect_limits`` given, targets that no pose within the joint limits
         reaches are solved again with the limits ignored (the limits are the
         paper's, not the subject's): such poses are returned and flagged
@@ -320,6 +333,8 @@ def track(finger, landmarks, *, mapping=None, frames=None, method="newton", **ik
 
     if not isinstance(finger, Finger):
         raise CondyleError(f"Expected `finger` to be a Finger, got {type(finger).__name__}.")
+    if not isinstance(continuous, bool | np.bool_):
+        raise CondyleError(f"Expected `continuous` to be True or False, got {continuous!r}.")
     lm = as_markers(landmarks, "landmarks", n_markers=5)
     first, last = parse_frames(frames, lm.shape[0]) if frames is not None else (1, lm.shape[0])
     if lm.shape[0] == 0:
@@ -339,11 +354,17 @@ def track(finger, landmarks, *, mapping=None, frames=None, method="newton", **ik
     else:
         recorded, name = _mapped(lm, mapping, sel)
     targets = recorded[:, _TIP]
-    res = ik.solve(finger, targets, method=method, **ik_options)
+
+    def solve(**extra):
+        if method == "newton" and continuous:
+            return ik.solve_path(finger, targets, **ik_options, **extra)
+        return ik.solve(finger, targets, method=method, **ik_options, **extra)
+
+    res = solve()
     if method == "newton" and "respect_limits" not in ik_options and not res.success:
         # The limits are the paper's, not the subject's: where no pose within them
         # reaches the target, take the one beyond them (flagged by within_limits).
-        free = ik.solve(finger, targets, method=method, respect_limits=False, **ik_options)
+        free = solve(respect_limits=False)
         take = ~res.converged & (free.residual < res.residual)
         if take.any():
             from .ik import IKResult

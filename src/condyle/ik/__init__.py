@@ -12,7 +12,11 @@
 * ``"optimize"`` (:mod:`condyle.ik.optimize`): eq. (15) over a whole
   trajectory at once, with a soft coupling and smooth joint paths.
 
-All return an :class:`IKResult`.
+All return an :class:`IKResult`. A target can have several exact in-limit
+solutions (near the MCP of an elliptic Ad/Ab joint): ``theta0=`` (a known pose)
+makes ``newton`` (and ``pcl`` with ``refine=True``) return the one nearest it,
+and :func:`solve_path` (:mod:`condyle.ik.path`) solves a trajectory whose
+consecutive solutions stay on one branch.
 """
 
 from __future__ import annotations
@@ -48,9 +52,9 @@ def solve(finger, targets, method="newton", **options):
         The solver (see the module's notes).
     **options
         Passed to the method: :func:`~condyle.ik.newton.solve_newton`
-        (``alpha``, ``limits``, ``tol``, ``respect_limits``, ``backend``),
-        :func:`~condyle.ik.pcl.solve_pcl` (``n_samples``, ``cloud``,
-        ``refine``, ``seed``, ...) or
+        (``theta0``, ``alpha``, ``limits``, ``tol``, ``respect_limits``,
+        ``backend``), :func:`~condyle.ik.pcl.solve_pcl` (``n_samples``,
+        ``cloud``, ``refine``, ``seed``, ``theta0`` with ``refine=True``, ...) or
         :func:`~condyle.ik.optimize.solve_optimize` (``r``, ``smooth``, ...).
 
     Returns
@@ -87,7 +91,8 @@ def solve(finger, targets, method="newton", **options):
 
 # The method modules and the experiment, importable as attributes (after `solve`, which
 # the experiment uses).
-from . import experiment, optimize, pcl  # noqa: E402
+from . import experiment, optimize, path, pcl  # noqa: E402
+from .path import solve_path  # noqa: E402
 from .pcl import PointCloud  # noqa: E402
 
-__all__ += ["PointCloud", "experiment", "optimize", "pcl"]
+__all__ += ["PointCloud", "experiment", "optimize", "path", "pcl", "solve_path"]

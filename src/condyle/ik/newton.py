@@ -23,6 +23,12 @@ made exact, bounded and batch-wise:
    none solves it, the same solve with the limits widened to
    :data:`EXTENDED_LIMITS` tells whether the target is reachable outside the
    limits (``IKResult.reachable``).
+4. With ``theta0`` (a known pose: the previous frame's, a guess), every target
+   gets all of these starts and one from ``theta0`` at once, and of the
+   solutions that converge the one nearest ``theta0`` is returned: a target
+   can have several exact in-limit solutions (several roots of eq. (10)).
+   :func:`condyle.ik.path.solve_path` builds on it to keep a trajectory on one
+   branch.
 
 Every loop has a bound; a target is ``converged`` only if its fingertip
 residual is within ``tol`` *and* its angles within the limits. The maths of
@@ -38,7 +44,14 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import _kernels
-from .._validation import CondyleError, as_finite_array, as_points, as_positive
+from .._validation import (
+    CondyleError,
+    _shape_str,
+    as_angles,
+    as_finite_array,
+    as_points,
+    as_positive,
+)
 from ..finger import Finger
 from ..joint import ellipse_contact_frame, ellipse_contact_jet
 from . import _kernel as kern
@@ -72,6 +85,12 @@ SAME_ROOT = 1e-6
 #: Most roots of eq. (10) tried per target (an ellipse has at most four normals through a
 #: point, at most three of them on the forward half).
 MAX_ROOTS = 3
+#: With ``theta0``: the root scan of eq. (10) covers targets inside the Ad/Ab evolute
+#: widened by this factor (of the astroid's equation, 1 on the evolute).
+EVOLUTE_MARGIN = 1.25
+#: With ``theta0``: candidates whose distances from it differ by less than this (rad) are
+#: tied, and the nearest of them solved to RETRY_TOL is returned.
+SAME_SOLUTION = 1e-3
 _BACKENDS = ("auto", "numba", "numpy")
 
 
@@ -305,6 +324,152 @@ def _multi_start(p, alpha, targets, starts, box, tol, numba):
     return best, best_err, iters
 
 
+def _run_starts(p, alpha, targets, starts, box, numba):
+    """The bounded solve from every finite start: ``(n, k, 3)`` angles, ``(n, k)`` errors.
+
+    Unlike :func:`_multi_start` nothing stops early: every start's solution is
+    a candidate (NaN angles and an infinite error where the start is NaN).
+    ``iters (n,)`` sums the iterations over a target's starts. One batch call
+    for all the starts of all targets.
+    """
+    n, k = starts.shape[:2]
+    theta = np.full((n, k, 3), np.nan)
+    err = np.full((n, k), np.inf)
+    iters = np.zeros(n, dtype=np.int64)
+    rows, cols = np.nonzero(np.all(np.isfinite(starts), axis=2))
+    if rows.size:
+        th, e, it = _lm(p, alpha, np.ascontiguousarray(targets[rows]),
+                        np.ascontiguousarray(starts[rows, cols]), box, numba)
+        theta[rows, cols] = th
+        err[rows, cols] = e
+        np.add.at(iters, rows, it)
+    return theta, err, iters
+
+
+def _guess_start(theta0, box):
+    """A start ``(n, 3)`` from known poses ``theta0 (n, 4)``: their theta1..theta3 in the box.
+
+    theta3 is kept clear of the straight finger's singularity as the table's
+    starts are (:data:`_kernel.SEED_MIN_FLEXION`).
+    """
+    start = np.clip(theta0[:, :3], box[:, 0], box[:, 1])
+    t3 = start[:, 2]
+    small = np.abs(t3) < kern.SEED_MIN_FLEXION
+    start[:, 2] = np.where(small, np.where(t3 < 0.0, -1.0, 1.0) * kern.SEED_MIN_FLEXION, t3)
+    return np.clip(start, box[:, 0], box[:, 1])
+
+
+def _pick_nearest(theta, err, theta0, alpha, limits, tol):
+    """Index ``(n,)`` of the candidate nearest ``theta0`` among those that converge.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (n, k, 3)
+        Candidate coupled angles (theta1..theta3), rad; NaN rows are absent.
+    err : ndarray, shape (n, k)
+        Their fingertip errors, mm (inf where absent).
+    theta0 : ndarray, shape (n, 4)
+        The known poses, rad.
+    alpha : float
+        The coupling, ``theta4 = theta3 / alpha``.
+    limits : ndarray, shape (4, 2)
+        The joint limits of ``converged``, rad.
+    tol : float
+        The residual tolerance of ``converged``, mm.
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        Per target: the nearest (Euclidean norm over the four angles) of the
+        candidates within ``tol`` and the limits; if there is none, the
+        nearest within ``tol`` (outside the limits: ``respect_limits=False``);
+        if there is none either, the one with the least error. Candidates
+        within :data:`SAME_SOLUTION` of the nearest distance count as tied,
+        and of those the nearest solved to :data:`RETRY_TOL` wins.
+    """
+    full = np.concatenate([theta, theta[..., 2:3] / alpha], axis=-1)
+    dist = np.linalg.norm(full - theta0[:, None, :], axis=-1)
+    exact = err <= tol
+    within = np.all((full >= limits[:, 0]) & (full <= limits[:, 1]), axis=-1)
+    tier = np.where(exact & within, 0, np.where(exact, 1, 2))
+    value = np.where(tier < 2, dist, err)
+    value = np.where(tier == tier.min(axis=1, keepdims=True), value, np.inf)
+    value = np.where(np.isnan(value), np.inf, value)
+    # Near-ties in distance (say the same solution, one copy held on a bound near the
+    # straight finger at 1e-7 mm): a copy solved to RETRY_TOL wins.
+    tied = (tier < 2) & (value <= value.min(axis=1, keepdims=True) + SAME_SOLUTION)
+    polished = tied & (err <= RETRY_TOL)
+    value = np.where(np.any(polished, axis=1, keepdims=True) & ~polished, np.inf, value)
+    return np.argmin(value, axis=1)
+
+
+def _as_theta0(theta0, batch):
+    """``theta0`` checked and broadcast to ``(*batch, 4)``, rad."""
+    theta0 = as_angles(theta0, "theta0")
+    try:
+        return np.broadcast_to(theta0, (*batch, 4))
+    except ValueError:
+        raise CondyleError(
+            f"Expected `theta0` to have a shape broadcastable to {_shape_str((*batch, 4))} "
+            f"(the targets' batch shape, 4 angles), got {_shape_str(theta0.shape)}."
+        ) from None
+
+
+def _near_evolute(p, targets):
+    """Targets ``(n,)`` whose (x, z) lies inside the Ad/Ab ellipse's evolute, or near it.
+
+    The evolute of the ellipse with semi-axes a (x) and c (z) is the astroid
+    ``(a |x| / e)^(2/3) + (c |z| / e)^(2/3) = 1``, ``e = |a^2 - c^2|``; only
+    inside it can eq. (10) have more than one root. :data:`EVOLUTE_MARGIN`
+    widens it. A circle's evolute is its centre.
+    """
+    a, c = p[0], p[1]
+    e = abs(a * a - c * c)
+    if e == 0.0:
+        return np.all(targets[:, [0, 2]] == 0.0, axis=1)
+    u = (a * np.abs(targets[:, 0]) / e) ** (2 / 3) + (c * np.abs(targets[:, 2]) / e) ** (2 / 3)
+    return u < EVOLUTE_MARGIN
+
+
+def _candidates(p, alpha, targets, first, first_err, guess, box, tables, numba):
+    """Every start's solution for each target: the first stage's, the guess's and the others.
+
+    Parameters
+    ----------
+    first, first_err : ndarray, shape (n, 3) and (n,)
+        The first stage's solution and error (candidate 0).
+    guess : ndarray, shape (n, 3)
+        One more start per target (NaN rows: none).
+
+    Returns
+    -------
+    theta : ndarray, shape (n, k, 3)
+        Candidates, rad: the first stage's, the guess's, then those of
+        :func:`_starts` (every root of eq. (10) with theta3 > 0 and < 0, the
+        box's middle).
+    err : ndarray, shape (n, k)
+        Their fingertip errors, mm.
+    iters : ndarray of int, shape (n,)
+        Iterations spent on the further starts.
+    roots : ndarray, shape (n, MAX_ROOTS)
+        The roots of eq. (10), for the reachability check.
+    """
+    tried, _ = kern.theta1_root_np(p[0], p[1], targets[:, 0], targets[:, 2], kern.ROOT_TOL_START)
+    # Outside the Ad/Ab ellipse's evolute eq. (10) has one root on (-pi/2, pi/2), the
+    # first stage's: the root scan (the costly part) is only for the targets near or inside.
+    roots = np.full((targets.shape[0], MAX_ROOTS), np.nan)
+    roots[:, 0] = tried
+    near = _near_evolute(p, targets)
+    if np.any(near):
+        roots[near] = _all_roots(p, targets[near])
+    starts = np.concatenate([guess[:, None], _starts(p, targets, roots, tables, box, skip=tried)],
+                            axis=1)
+    theta, err, iters = _run_starts(p, alpha, targets, starts, box, numba)
+    theta = np.concatenate([first[:, None], theta], axis=1)
+    err = np.concatenate([first_err[:, None], err], axis=1)
+    return theta, err, iters, roots
+
+
 # ---------------------------------------------------------------------- public
 def theta1_from_target(finger, targets):
     """theta1 and the in-plane coordinate Z from targets alone (paper eq. (10)).
@@ -340,7 +505,7 @@ def theta1_from_target(finger, targets):
     return np.asarray(t), np.asarray(Z)
 
 
-def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
+def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=DEFAULT_TOL,
                  respect_limits=True, backend="auto"):
     """Inverse kinematics by root finding and Newton (paper eqs. (10)-(14)).
 
@@ -351,6 +516,19 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
     targets : array_like, shape (..., 3)
         Fingertip targets in frame 0, mm. NaN or infinite entries are
         rejected.
+    theta0 : array_like, shape (..., 4), optional
+        Known poses, rad (theta1..theta4; e.g. the previous frame's
+        solution, or a guess), broadcastable to the targets' batch shape
+        ``(..., 4)``. A target can have several exact in-limit solutions
+        (several roots of eq. (10)); with ``theta0`` every target is solved
+        from all the starts (the first stage's, one from ``theta0``, every
+        root of eq. (10) with both signs of theta3, the middle of the
+        limits), and of the solutions that converge (residual within ``tol``
+        and angles within the limits) the nearest ``theta0`` is returned
+        (Euclidean norm over the four angles, rad). A target that no start
+        solves gets the least residual, as without ``theta0``. This costs
+        some ten bounded solves per target instead of one. Default None: the
+        first solution found.
     alpha : float, optional
         PIP-DIP coupling ratio, ``theta3 = alpha * theta4`` (default the
         finger's).
@@ -391,6 +569,16 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
     >>> res = solve_newton(condyle.Finger.paper(), [[0.0, 40.0, 60.0]], respect_limits=False)
     >>> res.residual < 1e-9, res.within_limits, round(float(np.degrees(res.theta[0, 1])), 3)
     (array([ True]), array([False]), -7.704)
+
+    Two exact in-limit solutions; ``theta0`` picks the one nearest a known pose:
+
+    >>> finger = condyle.Finger.paper_elliptic().replace(alpha=1.5)
+    >>> pose = finger.couple(*np.radians([13.39, 11.45, 59.77]))
+    >>> np.round(np.degrees(solve_newton(finger, finger.fk(pose)).theta[:2]), 2)
+    array([-46.32,  11.46])
+    >>> res = solve_newton(finger, finger.fk(pose), theta0=np.radians([10.0, 10.0, 50.0, 30.0]))
+    >>> np.round(np.degrees(res.theta[:2]), 2), bool(res.converged), bool(res.residual < 1e-9)
+    (array([13.39, 11.45]), True, True)
     """
     finger = _resolve(finger, alpha, limits)
     targets = as_points(targets, "targets")
@@ -402,6 +590,8 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
     flat = np.ascontiguousarray(targets.reshape(-1, 3))
     n = flat.shape[0]
     box = finger.coupled_limits if respect_limits else EXTENDED_LIMITS.copy()
+    if theta0 is not None:
+        theta0 = _as_theta0(theta0, batch).reshape(-1, 4)
     tables = _tables(p, alpha)
 
     theta3 = np.zeros((n, 3))
@@ -410,27 +600,39 @@ def solve_newton(finger, targets, *, alpha=None, limits=None, tol=DEFAULT_TOL,
     reachable = np.ones(n, dtype=bool)
     if n:
         theta3, err, iters = _first(p, alpha, flat, box, tables, numba)
-        # Other starts for every target not solved to RETRY_TOL, even if within tol.
-        todo = np.nonzero(err > min(tol, RETRY_TOL))[0]
-        if todo.size:
+        if theta0 is None:
+            # Other starts for every target not solved to RETRY_TOL, even if within tol.
+            todo = np.nonzero(err > min(tol, RETRY_TOL))[0]
             sub = flat[todo]
-            roots = _all_roots(p, sub)
-            tried, _ = kern.theta1_root_np(p[0], p[1], sub[:, 0], sub[:, 2], kern.ROOT_TOL_START)
-            starts = _starts(p, sub, roots, tables, box, skip=tried)
-            th, e, it = _multi_start(p, alpha, sub, starts, box, tol, numba)
-            iters[todo] += it
-            better = e < err[todo]
-            theta3[todo[better]] = th[better]
-            err[todo[better]] = e[better]
-            still = err[todo] > tol
-            reachable[todo[still]] = False
-            if respect_limits and np.any(still):
-                # Reachable at all? The same starts with the limits widened.
-                idx = todo[still]
-                wide = _starts(p, sub[still], roots[still], tables, EXTENDED_LIMITS)
-                _, e2, it2 = _multi_start(p, alpha, sub[still], wide, EXTENDED_LIMITS, tol, numba)
-                iters[idx] += it2
-                reachable[idx] = e2 <= tol
+            if todo.size:
+                roots = _all_roots(p, sub)
+                tried, _ = kern.theta1_root_np(p[0], p[1], sub[:, 0], sub[:, 2],
+                                               kern.ROOT_TOL_START)
+                starts = _starts(p, sub, roots, tables, box, skip=tried)
+                th, e, it = _multi_start(p, alpha, sub, starts, box, tol, numba)
+                iters[todo] += it
+                better = e < err[todo]
+                theta3[todo[better]] = th[better]
+                err[todo[better]] = e[better]
+        else:
+            # Every start for every target; the converged solution nearest theta0.
+            todo = np.arange(n)
+            sub = flat
+            cand, cerr, it, roots = _candidates(p, alpha, flat, theta3, err,
+                                                _guess_start(theta0, box), box, tables, numba)
+            iters += it
+            pick = _pick_nearest(cand, cerr, theta0, alpha, finger.limits, tol)
+            theta3 = cand[todo, pick]
+            err = cerr[todo, pick]
+        still = err[todo] > tol
+        reachable[todo[still]] = False
+        if respect_limits and np.any(still):
+            # Reachable at all? The same starts with the limits widened.
+            idx = todo[still]
+            wide = _starts(p, sub[still], roots[still], tables, EXTENDED_LIMITS)
+            _, e2, it2 = _multi_start(p, alpha, sub[still], wide, EXTENDED_LIMITS, tol, numba)
+            iters[idx] += it2
+            reachable[idx] = e2 <= tol
     theta = np.concatenate([theta3, theta3[:, 2:3] / alpha], axis=1).reshape(*batch, 4)
     return IKResult.build(finger, theta, targets, limits=finger.limits, method="newton", tol=tol,
                           iterations=iters.reshape(batch), reachable=reachable.reshape(batch))

@@ -189,7 +189,7 @@ class PointCloud:
 
 
 def solve_pcl(finger, targets, *, n_samples=PAPER_N_SAMPLES, cloud=None, refine=False,
-              seed=DEFAULT_SEED, coupled=True, alpha=None, limits=None,
+              theta0=None, seed=DEFAULT_SEED, coupled=True, alpha=None, limits=None,
               tol=newton.DEFAULT_TOL, backend="auto", workers=1):
     """Inverse kinematics by nearest workspace sample (paper Algorithm 3).
 
@@ -206,6 +206,11 @@ def solve_pcl(finger, targets, *, n_samples=PAPER_N_SAMPLES, cloud=None, refine=
     refine : bool
         Polish each look-up with the Newton step (and the full Newton solve
         where that start fails): exact where reachable.
+    theta0 : array_like, shape (..., 4), optional
+        Known poses, rad, broadcastable to the targets' batch shape; only
+        with ``refine=True``. Of the refined look-up and the solutions of
+        ``solve_newton(..., theta0=theta0)`` that converge, the one nearest
+        ``theta0`` (Euclidean norm over the four angles) is returned.
     seed : int, optional
         Seed of the cloud built on the fly.
     coupled : bool
@@ -243,6 +248,12 @@ def solve_pcl(finger, targets, *, n_samples=PAPER_N_SAMPLES, cloud=None, refine=
     finger = newton._resolve(finger, alpha, limits)
     targets = as_points(targets, "targets")
     tol = as_positive(tol, "tol")
+    batch = targets.shape[:-1]
+    if theta0 is not None:
+        if not refine:
+            raise CondyleError("`theta0` needs refine=True with method='pcl' (a plain "
+                               "look-up returns the nearest sample, whatever the guess).")
+        theta0 = newton._as_theta0(theta0, batch).reshape(-1, 4)
     if cloud is None:
         cloud = PointCloud.build(finger, n_samples, seed=seed, coupled=coupled)
     elif not isinstance(cloud, PointCloud):
@@ -251,7 +262,6 @@ def solve_pcl(finger, targets, *, n_samples=PAPER_N_SAMPLES, cloud=None, refine=
         raise CondyleError("The point cloud was built for another finger (its parameters, "
                            "alpha or limits differ); build one with PointCloud.build(finger).")
     theta, _, _ = cloud.query(targets, workers=workers)
-    batch = targets.shape[:-1]
     if not refine:
         return IKResult.build(finger, theta, targets, limits=finger.limits, method="pcl",
                               tol=tol, iterations=np.zeros(batch, dtype=np.int64))
@@ -262,7 +272,18 @@ def solve_pcl(finger, targets, *, n_samples=PAPER_N_SAMPLES, cloud=None, refine=
     box = finger.coupled_limits
     th3, err, iters = newton._lm(p, finger.alpha, flat, start, box, use_numba)
     reachable = np.ones(flat.shape[0], dtype=bool)
-    todo = np.nonzero(err > tol)[0]
+    if theta0 is not None:
+        # Every target: the refined look-up and the Newton candidates, nearest theta0.
+        full = newton.solve_newton(finger, flat, theta0=theta0, tol=tol, backend=backend)
+        cand = np.stack([th3, full.theta[:, :3]], axis=1)
+        pick = newton._pick_nearest(cand, np.stack([err, full.residual], axis=1), theta0,
+                                    finger.alpha, finger.limits, tol)
+        th3 = cand[np.arange(flat.shape[0]), pick]
+        iters += full.iterations
+        reachable = full.reachable
+        todo = np.zeros(0, dtype=np.intp)
+    else:
+        todo = np.nonzero(err > tol)[0]
     if todo.size:
         full = newton.solve_newton(finger, flat[todo], tol=tol, backend=backend)
         better = full.residual < err[todo]
