@@ -12,6 +12,10 @@ The paper's error measure, which scores every fit, and the ellipse geometry
 :mod:`condyle.fit.measure`, with the notes on the measure: its bias (it is not
 zero on the ellipse itself, so ``"metric"`` below does not recover a known
 ellipse), its ``point="radial"`` variant and the paper's fold of the angle.
+The residuals and Jacobians of the well-posed fits are in
+:mod:`condyle.fit._residuals`, their starting guesses in
+:mod:`condyle.fit._starts`, and the solvers of the paper's equation in
+:mod:`condyle.fit._paper_solve`; this module holds the results and the drivers.
 
 Three methods:
 
@@ -48,10 +52,17 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .._validation import CondyleError, as_finite_array
+from ._paper_solve import _paper_ellipse
+from ._residuals import (
+    _geometric_circle,
+    _geometric_ellipse,
+    _metric_circle,
+    _metric_ellipse,
+    _unpack,
+)
+from ._starts import _ellipse_start, _kasa, _wrap_rotation
 from .measure import (
     _check_xy,
-    _local,
-    _signed_distance,
     ellipse_distance,
     ellipse_points,
     paper_errors,
@@ -99,8 +110,6 @@ DIVERGENCE_FACTOR = 20.0
 #: Points whose spread across their main direction is below this fraction of the
 #: spread along it are collinear: no centre can be fitted.
 COLLINEAR_RTOL = 1e-9
-# Points closer than this to the centre (mm^2) have no direction; avoid 0/0.
-_TINY = 1e-300
 
 
 # --------------------------------------------------------------------------- results
@@ -299,253 +308,6 @@ class EllipseFit(_PlanarModel):
 
     def __repr__(self):
         return f"EllipseFit({self.message})"
-
-
-# --------------------------------------------------------------------------- residuals
-
-
-def _unpack(p, centre, rotated):
-    """(a, b, rotation, centre) from the parameter vector [a, b, (rho), (cx, cy)]."""
-    a, b = p[0], p[1]
-    rho = p[2] if rotated else 0.0
-    c = p[-2:] if centre is None else centre
-    return a, b, rho, c
-
-
-def _direction(u, v):
-    r2 = np.maximum(u * u + v * v, _TINY)
-    r = np.sqrt(r2)
-    # A point at the centre has no angle; take t = 0 as atan2(0, 0) does.
-    at_centre = r2 <= _TINY
-    return np.where(at_centre, 1.0, u / r), np.where(at_centre, 0.0, v / r), r2
-
-
-def _chain(dr_dq, u, v, rho, centre, rotated, cols):
-    """Append d(residual)/d(rho) and d/d(centre) through the local coordinates."""
-    if rotated:
-        # dq/drho = (v, -u)
-        cols.append(dr_dq[..., 0] * v[..., None] - dr_dq[..., 1] * u[..., None])
-    if centre is None:
-        c, s = np.cos(rho), np.sin(rho)
-        # dq/dc = -R^T = -[[c, s], [-s, c]]
-        cols.append(-(dr_dq[..., 0] * c - dr_dq[..., 1] * s))
-        cols.append(-(dr_dq[..., 0] * s + dr_dq[..., 1] * c))
-    return cols
-
-
-def _metric_ellipse(p, xy, centre, rotated, want_jac):
-    """Residuals (n, 2) of the paper's measure: (q - M(t)) / |M(t)|, and their Jacobian."""
-    a, b, rho, c = _unpack(p, centre, rotated)
-    u, v = _local(xy, c, rho)
-    ct, st, r2 = _direction(u, v)
-    mu, mv = a * ct, b * st
-    m = np.hypot(mu, mv)
-    res = np.stack([(u - mu) / m, (v - mv) / m], axis=-1)
-    if not want_jac:
-        return res.ravel()
-    cols = [
-        np.stack([-ct / m, 0 * ct], axis=-1) - res * (a * ct * ct / (m * m))[:, None],
-        np.stack([0 * st, -st / m], axis=-1) - res * (b * st * st / (m * m))[:, None],
-    ]
-    if rotated or centre is None:
-        dm_dt = (b * b - a * a) * st * ct / m
-        dr_dt = np.stack([a * st / m, -b * ct / m], axis=-1) - res * (dm_dt / m)[:, None]
-        # dt/dq = (-v, u) / r^2; dr/dq = I / m + dr/dt (x) dt/dq
-        dt_du, dt_dv = -v / r2, u / r2
-        dr_dq = np.empty((len(u), 2, 2))
-        dr_dq[:, :, 0] = dr_dt * dt_du[:, None]
-        dr_dq[:, :, 1] = dr_dt * dt_dv[:, None]
-        dr_dq[:, 0, 0] += 1 / m
-        dr_dq[:, 1, 1] += 1 / m
-        _chain(dr_dq, u, v, rho, centre, rotated, cols)
-    return np.stack(cols, axis=-1).reshape(2 * len(u), len(cols))
-
-
-def _geometric_ellipse(p, xy, centre, rotated, want_jac):
-    """Signed orthogonal distances (n,) and their Jacobian (envelope theorem)."""
-    a, b, rho, c = _unpack(p, centre, rotated)
-    u, v = _local(xy, c, rho)
-    d, ct, st, nx, ny = _signed_distance(u, v, a, b)
-    if not want_jac:
-        return d
-    # d = n . (q - X(tau*)) in the ellipse's frame. The foot moves along the
-    # tangent and n stays unit, both orthogonal to q - X, so only the explicit
-    # dependence counts: dd/d(a, b) = -n . dX/d(a, b), dd/d(rho, c) = n . dq/d(rho, c).
-    cols = [-nx * ct, -ny * st]
-    dr_dq = np.stack([nx, ny], axis=-1)[:, None, :]  # (n, 1, 2)
-    cols += [m[:, 0] for m in _chain(dr_dq, u, v, rho, centre, rotated, [])]
-    return np.stack(cols, axis=-1)
-
-
-def _metric_circle(p, xy, centre, want_jac):
-    """Residuals rho_i / r - 1 (the paper's measure on a circle) and their Jacobian."""
-    r = p[0]
-    c = p[1:3] if centre is None else centre
-    d = xy - c
-    rho = np.hypot(d[:, 0], d[:, 1])
-    res = rho / r - 1
-    if not want_jac:
-        return res
-    cols = [-rho / (r * r)]
-    if centre is None:
-        safe = np.maximum(rho, 1e-300)
-        cols += [-d[:, 0] / (safe * r), -d[:, 1] / (safe * r)]
-    return np.stack(cols, axis=-1)
-
-
-def _geometric_circle(p, xy, centre, want_jac):
-    r = p[0]
-    c = p[1:3] if centre is None else centre
-    d = xy - c
-    rho = np.hypot(d[:, 0], d[:, 1])
-    if not want_jac:
-        return rho - r
-    cols = [-np.ones_like(rho)]
-    if centre is None:
-        safe = np.maximum(rho, 1e-300)
-        cols += [-d[:, 0] / safe, -d[:, 1] / safe]
-    return np.stack(cols, axis=-1)
-
-
-# --------------------------------------------------------------------------- starts
-
-
-def _kasa(xy):
-    """Algebraic circle (least squares on x^2 + y^2 = 2 cx x + 2 cy y + k)."""
-    A = np.column_stack([2 * xy, np.ones(len(xy))])
-    sol = np.linalg.lstsq(A, (xy**2).sum(axis=1), rcond=None)[0]
-    centre = sol[:2]
-    return centre, float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
-
-
-def _conic_params(A, B, C, D, E, F):
-    """Centre, axes, rotation of the conic A x^2 + B xy + C y^2 + D x + E y + F = 0, or None."""
-    M = np.array([[2 * A, B], [B, 2 * C]])
-    if np.linalg.det(M) == 0 or 4 * A * C - B * B <= 0:
-        return None
-    centre = np.linalg.solve(M, [-D, -E])
-    F0 = F + 0.5 * (D * centre[0] + E * centre[1])
-    lam, vec = np.linalg.eigh(np.array([[A, B / 2], [B / 2, C]]))
-    axes2 = -F0 / lam
-    if np.any(axes2 <= 0):
-        return None
-    # Take as `a` the axis nearer the data's x, so a rotated fit keeps the paper's labels.
-    k = int(np.argmax(np.abs(vec[0])))
-    order = [k, 1 - k]
-    rotation = float(np.arctan2(vec[1, k], vec[0, k]))
-    return centre, np.sqrt(axes2[order]), _wrap_rotation(rotation)
-
-
-def _wrap_rotation(rho):
-    """An ellipse is unchanged by a half turn: map rho into (-pi/2, pi/2]."""
-    return float(np.pi / 2 - np.mod(np.pi / 2 - rho, np.pi))
-
-
-def _direct_ellipse(xy):
-    """Halir and Flusser's numerically stable direct least-squares ellipse, or None."""
-    mean = xy.mean(axis=0)
-    scale = max(float(np.abs(xy - mean).max()), 1e-300)
-    x, y = ((xy - mean) / scale).T
-    D1 = np.column_stack([x * x, x * y, y * y])
-    D2 = np.column_stack([x, y, np.ones_like(x)])
-    S1, S2, S3 = D1.T @ D1, D1.T @ D2, D2.T @ D2
-    try:
-        T = -np.linalg.solve(S3, S2.T)
-    except np.linalg.LinAlgError:
-        return None
-    M = S1 + S2 @ T
-    M = np.array([M[2] / 2, -M[1], M[0] / 2])
-    try:
-        vec = np.linalg.eig(M)[1]
-    except np.linalg.LinAlgError:
-        return None
-    vec = np.real(vec)
-    cond = 4 * vec[0] * vec[2] - vec[1] ** 2
-    ok = np.flatnonzero(cond > 0)
-    if len(ok) == 0:
-        return None
-    a1 = vec[:, ok[0]]
-    A, B, C, D, E, F = np.concatenate([a1, T @ a1])
-    got = _conic_params(A, B, C, D, E, F)
-    if got is None:
-        return None
-    centre, axes, rotation = got
-    return centre * scale + mean, axes * scale, rotation
-
-
-def _ellipse_start(xy, centre, rotated):
-    """A start (centre, axes, rotation) for the well-posed ellipse fits."""
-    if centre is not None:
-        u, v = (xy - centre).T
-        if rotated:
-            sol = np.linalg.lstsq(np.column_stack([u * u, u * v, v * v]), np.ones(len(u)),
-                                  rcond=None)[0]
-            got = _conic_params(sol[0], sol[1], sol[2], 0.0, 0.0, -1.0)
-            if got is not None:
-                return centre, got[1], got[2]
-        else:
-            sol = np.linalg.lstsq(np.column_stack([u * u, v * v]), np.ones(len(u)), rcond=None)[0]
-            if np.all(sol > 0):
-                return centre, 1 / np.sqrt(sol), 0.0
-        r = float(np.sqrt(np.mean(u * u + v * v)))
-        return centre, np.array([r, r]), 0.0
-    got = _direct_ellipse(xy) if len(xy) >= 5 else None
-    if got is not None:
-        c, axes, rho = got
-        return c, axes, (rho if rotated else 0.0)
-    c, r = _kasa(xy)
-    return c, np.array([r, r]), 0.0
-
-
-# --------------------------------------------------------------------------- the paper's solve
-
-
-def _paper_ellipse(u, v, solver, start):
-    """Solve sum(u^2)/a^2 + sum(v^2)/b^2 = n for (a, b) from `start`, the paper's way."""
-    n = len(u)
-    Sx, Sy = float(np.sum(u * u)), float(np.sum(v * v))
-
-    def equation(p):
-        return Sx / p[0] ** 2 + Sy / p[1] ** 2 - n
-
-    def gradient(p):
-        return np.array([-2 * Sx / p[0] ** 3, -2 * Sy / p[1] ** 3])
-
-    tol = PAPER_RTOL * n
-    p = np.array(start, dtype=float)
-    if solver in ("trf", "dogbox"):
-        res = least_squares(lambda q: [equation(q)], p, jac=lambda q: gradient(q)[None, :],
-                            method=solver, ftol=LSQ_TOL, xtol=LSQ_TOL, gtol=LSQ_TOL,
-                            max_nfev=PAPER_MAX_ITER)
-        return res.x, abs(equation(res.x)) <= max(tol, LSQ_TOL * n), res.nfev
-    f = equation(p)
-    lam = PAPER_LM_DAMPING
-    nfev = 1
-    for _ in range(PAPER_MAX_ITER):
-        if abs(f) <= tol:
-            break
-        g = gradient(p)
-        # Both steps are along the gradient: for one equation in two unknowns
-        # (J'J + lambda I)^-1 J' F = J' F / (J J' + lambda).
-        # Gauss-Newton's is the minimum-norm step; MATLAB's Levenberg-Marquardt damps it.
-        step = -f * g / (g @ g + (0.0 if solver == "gauss-newton" else lam))
-        trial = p + step
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            ft = equation(trial)
-        nfev += 1
-        if not np.isfinite(ft):
-            if solver == "gauss-newton":
-                break  # a full step onto an axis: Gauss-Newton has no fallback
-            lam *= 10
-            continue
-        if solver == "gauss-newton" or ft * ft < f * f:
-            # Levenberg-Marquardt relaxes the damping after a success, tightens it after a failure.
-            p, f, lam = trial, ft, lam / 10
-        else:
-            lam *= 10
-        if np.linalg.norm(step) <= 1e-15 * (1 + np.linalg.norm(p)):
-            break
-    return p, abs(f) <= tol, nfev
 
 
 # --------------------------------------------------------------------------- fits
@@ -755,7 +517,9 @@ def fit_ellipse(xy, centre=None, method="geometric", *, rotated=False,
         if not (np.any(u != 0) and np.any(v != 0)):
             raise CondyleError("The paper's equation needs points off both axes through the "
                                "centre.")
-        p, converged, nfev = _paper_ellipse(u, v, solver, start)
+        p, converged, nfev = _paper_ellipse(u, v, solver, start, max_iter=PAPER_MAX_ITER,
+                                            damping=PAPER_LM_DAMPING, rtol=PAPER_RTOL,
+                                            lsq_tol=LSQ_TOL)
         axes, c, rho = np.abs(p), centre, 0.0
         note = (f"solved in {nfev} evaluations" if converged
                 else f"equation not solved after {nfev} evaluations")
