@@ -32,6 +32,8 @@ from scipy.optimize import least_squares
 
 from condyle import Finger
 from condyle.fit import finger as ff
+from condyle.fit import finger_model as fm
+from condyle.fit import frame_angles as fa
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "Circle.txt"
 
@@ -58,9 +60,9 @@ def baseline_fit(lm, max_nfev):
     p0 = start.to_paper().copy()
     p0[8] = dist[0]
     p0[9], p0[10], p0[11] = dist[1] - p0[1], dist[2] - p0[5], dist[3] - p0[6]
-    shared = ff._Shared(p0, start.alpha, ff._SHARED["elliptic"] + ff._LENGTHS, fit_alpha=True,
-                        rigid=True, priors=ff._PRIORS["elliptic"], prior_weight=ff.PRIOR_WEIGHT)
-    theta0, _ = ff.solve_angles(p0, start.alpha, data, ff._initial_angles(data[:, 2:5], p0))
+    shared = fm._Shared(p0, start.alpha, fm._SHARED["elliptic"] + fm._LENGTHS, fit_alpha=True,
+                        rigid=True, priors=fm._PRIORS["elliptic"], prior_weight=fm.PRIOR_WEIGHT)
+    theta0, _ = fa.solve_angles(p0, start.alpha, data, fa._initial_angles(data[:, 2:5], p0))
     prob = ff._Sparse(shared, data, ff.COUPLING_WEIGHT, None)
     x0 = np.concatenate([theta0.reshape(-1), shared.vector(p0, start.alpha)])
     sol = least_squares(prob.residuals, x0, jac_sparsity=prob.jac_sparsity(), method="trf",
@@ -68,8 +70,8 @@ def baseline_fit(lm, max_nfev):
                         gtol=ff.GTOL, max_nfev=max_nfev)
     theta, s = prob.split(sol.x)
     p, _, correction = shared.unpack(s)
-    moved = ff._corrected(data, correction)
-    err = np.linalg.norm(ff.model_landmarks(p, theta) - moved[:, 2:5], axis=-1)
+    moved = fm._corrected(data, correction)
+    err = np.linalg.norm(fm.model_landmarks(p, theta) - moved[:, 2:5], axis=-1)
     return p, float(np.sqrt(np.mean(err**2))), sol.nfev, sol.status > 0
 
 

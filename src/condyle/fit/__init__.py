@@ -4,12 +4,15 @@ Planar joint fits (:mod:`condyle.fit.planar`): circles and ellipses through a
 joint's trajectory; the paper's error measure and the ellipse geometry
 (:mod:`condyle.fit.measure`); best-fit planes (:mod:`condyle.fit.plane`); k-fold
 cross-validation (:mod:`condyle.fit.crossval`). Whole-finger fits to landmark
-recordings (:mod:`condyle.fit.finger`) and their registration into the finger's
-frame (:mod:`condyle.fit.register`).
+recordings (:mod:`condyle.fit.finger`; the fitted model in
+:mod:`condyle.fit.finger_model`, the per-frame angle solve in
+:mod:`condyle.fit.frame_angles`) and their registration into the finger's frame
+(:mod:`condyle.fit.register`).
 """
 
 from .crossval import CrossValidation, ModelComparison, compare_models, cross_validate, kfold
-from .finger import FingerFit, fit_finger, landmark_distances
+from .finger import FingerFit, fit_finger
+from .finger_model import landmark_distances
 from .measure import ellipse_distance, ellipse_points, paper_errors, paper_mse
 from .planar import METHODS, PAPER_SOLVERS, CircleFit, EllipseFit, fit_circle, fit_ellipse
 from .plane import Plane, fit_plane, project_to_plane

@@ -6,22 +6,26 @@ fingertip) are registered into the finger's frame 0
 parameters and every frame's joint angles are fitted together by nonlinear
 least squares (:func:`scipy.optimize.least_squares`), minimising over all frames
 
-* the distances of the model's PIP, DIP and fingertip (:meth:`Finger.landmarks`)
-  from the recorded ones, mm;
+* the distances of the model's PIP, DIP and fingertip
+  (:func:`~condyle.fit.finger_model.model_landmarks`) from the recorded ones, mm;
 * with ``refine_transform=True``, also the recorded metacarpal base's and
   MCP's distances from (0, 0, -L0) and the origin, while a rigid correction of
   the registration (rotation and translation, 6 parameters) is fitted;
 * the PIP-DIP coupling as a soft residual, ``coupling_weight * (theta3 -
   alpha * theta4)`` (mm per rad; real fingers do not obey the coupling
-  exactly, so it is a preference, not a constraint), which is what fits alpha.
+  exactly, so it is a preference, not a constraint), which is what fits alpha;
 
-plus the shape priors below. The Jacobian is block sparse: a frame's four
-angles touch only that frame's residuals (analytic derivatives), the shared
-parameters touch all of them (forward differences, one vectorised evaluation
-per parameter). Two solvers use that structure (``solver=``):
+plus the shape priors. Which of the finger's parameters are fitted and why
+(what the landmarks can identify, the gauge, the priors), and the residuals
+themselves, are in :mod:`condyle.fit.finger_model`; the per-frame angle solve
+is in :mod:`condyle.fit.frame_angles`. The Jacobian is block sparse: a frame's
+four angles touch only that frame's residuals (analytic derivatives), the
+shared parameters touch all of them (forward differences, one vectorised
+evaluation per parameter). Two solvers use that structure (``solver=``):
 
 * ``"projection"`` (default): every frame's angles are eliminated by a
-  per-frame Levenberg-Marquardt (:func:`solve_angles`) and the outer least
+  per-frame Levenberg-Marquardt
+  (:func:`~condyle.fit.frame_angles.solve_angles`) and the outer least
   squares runs on the shared parameters only, with Kaufman's projected
   Jacobian assembled frame block by frame block (variable projection);
 * ``"sparse"``: one least squares over all unknowns with the CSR Jacobian of
@@ -30,37 +34,6 @@ per parameter). Two solvers use that structure (``solver=``):
   ``jac_sparsity`` finite differences with trf do not converge in 200
   evaluations (11.9 s): the MCP's flat valley makes a single trust region
   over thousands of frames crawl.
-
-What the landmarks can and cannot identify
-------------------------------------------
-A joint's contact point, followed by its bone along the ellipse's normal,
-traces the ellipse's parallel curve, whose support function is
-``sqrt(across^2 sin^2 phi + along^2 cos^2 phi) + L``. The data fix
-``along + L`` (the straight finger) and ``across - along`` (the
-eccentricity) well, but the split of ``along + L`` between the semi-axis and
-the bone only through a second-order term, and for a circular joint not at
-all. So the ``along`` semi-axes of the F/E joints (c2, c4, c5) are held at the
-starting finger's values (the gauge), and the fit frees the others:
-
-===========  ==========================================================
-model        fitted (besides every frame's theta1..theta4)
-===========  ==========================================================
-elliptic     a1, c1 (Ad/Ab), b2, b4, b5 (F/E across), L1, L2, L3, alpha
-circular     r1 = a1 = c1 (Ad/Ab), L1, L2, L3, alpha; b = c for each F/E joint
-===========  ==========================================================
-
-L0, the metacarpal, is the median distance from the metacarpal base to the
-MCP. c1 is identifiable because the MCP F/E centre sits ``c1 - c2`` from the
-MCP. Semi-axes, lengths and alpha are fitted as logarithms, so they stay
-positive. Leap Motion's hand model is a revolute skeleton whose joints turn
-about the landmarks themselves, which both models can represent (circles,
-c1 = c2): its recordings cannot show an ellipse.
-
-Where the data leave a direction flat (the MCP's a1, c1, b2 and L1 share a
-valley: on ``Circle.txt`` without a prior the MCP ellipse collapses to a
-segment, b2 -> 0.02 mm, for a 0.001 mm gain), a weak prior residual
-``prior_weight * log(p_i / p_j)`` prefers circles centred at the landmarks:
-a1 = c1, c1 = c2, b2 = c2, b4 = c4, b5 = c5 (:data:`PRIOR_WEIGHT`, 1 mm).
 
 Held-out frames (contiguous blocks spread over the recording, because
 neighbouring frames are alike) are left out of the fit; their angles are then
@@ -77,12 +50,36 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 from scipy.optimize import least_squares
-from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from .._validation import CondyleError, as_markers, as_positive
 from ..finger import Finger
-from ..joint import ellipse_contact_derivative, ellipse_contact_frame
+from .finger_model import (
+    _C1,
+    _C4,
+    _C5,
+    _L0,
+    _L1,
+    _L2,
+    _L3,
+    _LENGTHS,
+    _PRIORS,
+    _SHARED,
+    COUPLING_WEIGHT,
+    MODELS,
+    PRIOR_WEIGHT,
+    _corrected,
+    _frame_cost,
+    _frame_jacobian,
+    _frame_residuals,
+    _Shared,
+    landmark_distances,
+    model_landmarks,
+)
+from .frame_angles import ANGLE_FTOL as ANGLE_FTOL
+from .frame_angles import ANGLE_MAX_ITER as ANGLE_MAX_ITER
+from .frame_angles import ANGLE_XTOL as ANGLE_XTOL
+from .frame_angles import _angles_of_new_frames, _initial_angles, solve_angles
 from .register import FingerRegistration, apply_transform, register_finger
 
 __all__ = [
@@ -99,15 +96,6 @@ __all__ = [
     "solve_angles",
 ]
 
-#: The finger models :func:`fit_finger` knows.
-MODELS = ("elliptic", "circular")
-#: Weight of the soft coupling residual, mm per rad of ``theta3 - alpha * theta4``:
-#: a 0.1 rad (6 degree) departure costs as much as 0.1 mm of landmark error.
-COUPLING_WEIGHT = 1.0
-#: Weight of the shape priors, mm per unit of log(semi-axis ratio): it settles the
-#: directions the landmarks leave flat (see the module notes), and is negligible
-#: against thousands of frames wherever they do decide.
-PRIOR_WEIGHT = 1.0
 #: Bound on residual evaluations of one least-squares run.
 MAX_NFEV = 200
 #: Relative tolerances of the least-squares runs (cost, step, gradient).
@@ -117,11 +105,6 @@ GTOL = 1e-10
 #: Tolerance of the inner sparse solver (lsmr); its default (1e-6) leaves the steps so
 #: inexact that the outer iteration crawls (about 10x more evaluations).
 LSMR_TOL = 1e-12
-#: Bound on iterations, tolerances on step (rad) and relative cost decrease, of the
-#: per-frame angle solver.
-ANGLE_MAX_ITER = 100
-ANGLE_XTOL = 1e-10
-ANGLE_FTOL = 1e-12
 #: How a recording is put into the finger's frame (see :func:`fit_finger`).
 REGISTRATIONS = ("rigid", "per-frame", "per-frame-plane")
 #: The solvers of the shared parameters (see :func:`fit_finger`).
@@ -132,14 +115,6 @@ HOLDOUT = 0.2
 HOLDOUT_BLOCKS = 20
 #: Relative step of the forward differences in the shared parameters.
 _FD_STEP = 1e-7
-# Levenberg-Marquardt damping of the angle solver: start, factors, bounds.
-_LM_LAMBDA0 = 1e-3
-_LM_DOWN = 3.0
-_LM_UP = 4.0
-_LM_LAMBDA_MIN = 1e-12
-_LM_LAMBDA_MAX = 1e10
-_LM_DIAG_FLOOR = 1e-12
-_TINY_COST = 1e-300
 # A frame whose cost exceeds this many times the median (plus the floor, mm^2) is
 # solved again from the geometric guess.
 _LOST_FRAME_FACTOR = 100.0
@@ -147,54 +122,6 @@ _LOST_FRAME_FLOOR = 1.0
 # Ridge on each frame's J^T J in the projected Jacobian, for a frame whose angles
 # are not all determined.
 _PROJECTION_RIDGE = 1e-9
-
-# Index of each paper parameter in ``a1 c1 c2 b2 b4 c4 c5 b5 L0 L1 L2 L3``.
-_A1, _C1, _C2, _B2, _B4, _C4, _C5, _B5, _L0, _L1, _L2, _L3 = range(12)
-# Shared parameters of each model: name and the paper indices it sets.
-_SHARED = {
-    "elliptic": (
-        ("a1", (_A1,)),
-        ("c1", (_C1,)),
-        ("b2", (_B2,)),
-        ("b4", (_B4,)),
-        ("b5", (_B5,)),
-    ),
-    "circular": (("r1", (_A1, _C1)),),
-}
-_LENGTHS = (("L1", (_L1,)), ("L2", (_L2,)), ("L3", (_L3,)))
-# Shape priors of each model, as pairs of paper indices (i, j): a residual
-# ``prior_weight * log(p_i / p_j)`` prefers a circle (across = along) centred at
-# the landmark (c1 = c2) where the data cannot tell.
-_PRIORS = {
-    "elliptic": ((_A1, _C1), (_C1, _C2), (_B2, _C2), (_B4, _C4), (_B5, _C5)),
-    "circular": ((_C1, _C2),),
-}
-_RIGID = ("rx", "ry", "rz", "tx", "ty", "tz")
-
-
-def landmark_distances(landmarks):
-    """Distances between consecutive landmarks: the bones as the recording sees them.
-
-    Parameters
-    ----------
-    landmarks : array_like, shape (n_frames, 5, 3)
-        Metacarpal base, MCP, PIP, DIP, tip, mm (NaN for dropped frames).
-
-    Returns
-    -------
-    ndarray, shape (n_frames, 4)
-        Base-MCP, MCP-PIP, PIP-DIP and DIP-tip distances, mm. A rigid
-        skeleton (Leap Motion) gives constant columns; in the model,
-        ``MCP-PIP = c1 + L1``, ``PIP-DIP = c4 + L2`` and ``DIP-tip = c5 + L3``
-        for the straight finger.
-
-    Examples
-    --------
-    >>> landmark_distances(Finger.paper().landmarks(np.zeros((1, 4))))
-    array([[90., 38., 28., 23.]])
-    """
-    lm = as_markers(landmarks, "landmarks", n_markers=5)
-    return np.linalg.norm(np.diff(lm, axis=1), axis=-1)
 
 
 def holdout_frames(n_frames, fraction=HOLDOUT, n_blocks=HOLDOUT_BLOCKS):
@@ -232,272 +159,8 @@ def holdout_frames(n_frames, fraction=HOLDOUT, n_blocks=HOLDOUT_BLOCKS):
     return held[block]
 
 
-# ---------------------------------------------------------------------- the model's landmarks
 
-
-def model_landmarks(p, theta, *, jacobian=False):
-    """PIP, DIP and tip of the model and, optionally, their derivatives by the angles.
-
-    The same chain as :func:`condyle._kernels.landmarks` (MODEL.md), with the
-    analytic derivatives: a joint's contact point slides along its ellipse
-    and everything distal turns about it by ``dphi``.
-
-    Parameters
-    ----------
-    p : array_like, shape (12,)
-        The paper's parameters ``a1 c1 c2 b2 b4 c4 c5 b5 L0 L1 L2 L3``, mm.
-    theta : array_like, shape (n, 4)
-        Joint angles, rad.
-    jacobian : bool
-        Also return the derivatives.
-
-    Returns
-    -------
-    points : ndarray, shape (n, 3, 3)
-        PIP centre, DIP centre and fingertip in frame 0, mm.
-    jac : ndarray, shape (n, 3, 3, 4)
-        ``d points[:, k, i] / d theta_j``, mm/rad (only with ``jacobian=True``).
-
-    Examples
-    --------
-    >>> p = Finger.paper().to_paper()
-    >>> pts, jac = model_landmarks(p, np.zeros((1, 4)), jacobian=True)
-    >>> pts[0, :, 2], jac[0, 2, 1]
-    (array([38., 66., 89.]), array([ 0., 93., 51., 23.]))
-    """
-    p = np.asarray(p, dtype=float)
-    theta = np.asarray(theta, dtype=float)
-    t1, t2, t3, t4 = (theta[:, k] for k in range(4))
-    n = theta.shape[0]
-    # Planar chain in frame 1's y-z plane: (Y, Z) positions, (ch, sh) headings.
-    Y = np.zeros(n)
-    Z = np.full(n, -p[_C2])
-    ch = np.ones(n)
-    sh = np.zeros(n)
-    joints = ((p[_B2], p[_C2], t2, p[_L1]), (p[_B4], p[_C4], t3, p[_L2]),
-              (p[_B5], p[_C5], t4, p[_L3]))
-    ends, pivots, slides = [], [], []
-    for across, along, t, length in joints:
-        u, z, cphi, sphi = ellipse_contact_frame(across, along, t)
-        Yo = Y + u * ch + z * sh
-        Zo = Z - u * sh + z * ch
-        if jacobian:
-            du, dz, dphi = ellipse_contact_derivative(across, along, t)
-            slides.append((du * ch + dz * sh, -du * sh + dz * ch, dphi))
-            pivots.append((Yo, Zo))
-        ch, sh = ch * cphi - sh * sphi, sh * cphi + ch * sphi
-        Y = Yo + length * sh
-        Z = Zo + length * ch
-        ends.append((Y, Z))
-    u1, z1, c1, s1 = ellipse_contact_frame(p[_A1], p[_C1], t1)
-    pts = np.empty((n, 3, 3))
-    for k, (Yk, Zk) in enumerate(ends):
-        pts[:, k, 0] = u1 + Zk * s1
-        pts[:, k, 1] = Yk
-        pts[:, k, 2] = z1 + Zk * c1
-    if not jacobian:
-        return pts
-    jac = np.zeros((n, 3, 3, 4))
-    du1, dz1, dph1 = ellipse_contact_derivative(p[_A1], p[_C1], t1)
-    for k, (Yk, Zk) in enumerate(ends):
-        jac[:, k, 0, 0] = du1 + Zk * c1 * dph1
-        jac[:, k, 2, 0] = dz1 - Zk * s1 * dph1
-        for j in range(k + 1):  # joint j (theta_{j+2}) moves landmarks k >= j
-            (dY, dZ, dphi), (Yo, Zo) = slides[j], pivots[j]
-            jY = dY + dphi * (Zk - Zo)
-            jZ = dZ - dphi * (Yk - Yo)
-            jac[:, k, 0, j + 1] = jZ * s1
-            jac[:, k, 1, j + 1] = jY
-            jac[:, k, 2, j + 1] = jZ * c1
-    return pts, jac
-
-
-def _initial_angles(points, p):
-    """Angles from the registered PIP, DIP and tip by geometry, as if every joint were a circle.
-
-    ``points`` is (n, 3, 3) in frame 0. theta1 is the direction of the
-    finger's points in the x-z plane; the F/E angles are the turns between
-    consecutive bones in the finger's own plane.
-    """
-    # The points lie (nearly) on a line through the origin in the x-z projection, at
-    # theta1 from +z; its principal axis is robust where a flexed finger's z nears 0.
-    x, z = points[..., 0], points[..., 2]
-    t1 = 0.5 * np.arctan2(2 * np.sum(x * z, axis=1), np.sum(z * z - x * x, axis=1))
-    # Planar coordinates: Y = y, Z along the abducted z (from the MCP F/E centre).
-    Y = points[..., 1]
-    Z = points[..., 0] * np.sin(t1)[:, None] + points[..., 2] * np.cos(t1)[:, None]
-    Z = Z - (p[_C1] - p[_C2])
-    Y0 = np.concatenate([np.zeros((len(Y), 1)), Y], axis=1)
-    Z0 = np.concatenate([np.zeros((len(Z), 1)), Z], axis=1)
-    heading = np.arctan2(np.diff(Y0, axis=1), np.diff(Z0, axis=1))
-    rel = np.diff(np.concatenate([np.zeros((len(Y), 1)), heading], axis=1), axis=1)
-    rel = (rel + np.pi) % (2 * np.pi) - np.pi
-    return np.column_stack([t1, rel])
-
-
-# ---------------------------------------------------------------------- residuals and solvers
-
-
-def _frame_residuals(p, alpha, theta, data, w, rigid):
-    """Residuals ``(n, rows)`` per frame: [base, MCP if rigid], PIP, DIP, tip, coupling."""
-    n = theta.shape[0]
-    lm = (model_landmarks(p, theta) - data[:, 2:5]).reshape(n, 9)
-    if rigid:
-        base = np.array([0.0, 0.0, -p[_L0]]) - data[:, 0]
-        lm = np.concatenate([base, -data[:, 1], lm], axis=1)
-    coupling = w * (theta[:, 2] - alpha * theta[:, 3])
-    return np.concatenate([lm, coupling[:, None]], axis=1)
-
-
-def _frame_jacobian(p, alpha, theta, w, rigid):
-    """Analytic ``d residuals / d theta``, ``(n, rows, 4)``."""
-    n = theta.shape[0]
-    off = 6 if rigid else 0
-    J = np.zeros((n, off + 10, 4))
-    _, jac = model_landmarks(p, theta, jacobian=True)
-    J[:, off:off + 9] = jac.reshape(n, 9, 4)
-    J[:, off + 9, 2] = w
-    J[:, off + 9, 3] = -w * alpha
-    return J
-
-
-def _frame_cost(p, alpha, theta, data, w):
-    r = _frame_residuals(p, alpha, theta, data, w, False)
-    return np.einsum("nr,nr->n", r, r)
-
-
-def solve_angles(p, alpha, data, theta0, *, coupling_weight=COUPLING_WEIGHT,
-                 max_iter=ANGLE_MAX_ITER):
-    """Every frame's angles for a fixed finger: Levenberg-Marquardt, one damping per frame.
-
-    Frames are independent once the finger is fixed, so each gets its own
-    4 x 4 damped Gauss-Newton step and its own damping (a single trust region
-    over all frames would let the worst frame set everyone's step).
-
-    Parameters
-    ----------
-    p : array_like, shape (12,)
-        The paper's parameters, mm.
-    alpha : float
-        Coupling ratio.
-    data : ndarray, shape (n, 5, 3)
-        Landmarks in the finger's frame, mm (only PIP, DIP and tip are used).
-    theta0 : ndarray, shape (n, 4)
-        Starting angles, rad.
-    coupling_weight : float
-        Weight of the soft coupling residual, mm/rad.
-    max_iter : int
-        Bound on iterations.
-
-    Returns
-    -------
-    theta : ndarray, shape (n, 4)
-        rad.
-    converged : ndarray of bool, shape (n,)
-        Frames whose step or cost change fell below tolerance.
-    """
-    theta = np.array(theta0, dtype=float)
-    n = theta.shape[0]
-    w = coupling_weight
-    r = _frame_residuals(p, alpha, theta, data, w, False)
-    cost = np.einsum("nr,nr->n", r, r)
-    lam = np.full(n, _LM_LAMBDA0)
-    done = np.zeros(n, dtype=bool)
-    eye = np.eye(4)
-    for _ in range(max_iter):
-        act = ~done
-        if not act.any():
-            break
-        J = _frame_jacobian(p, alpha, theta[act], w, False)
-        JtJ = np.einsum("nri,nrj->nij", J, J)
-        g = np.einsum("nri,nr->ni", J, r[act])
-        # Marquardt's scaling (diag of J^T J) keeps the step invariant to angle units;
-        # the floor keeps a frame whose DIP does not move the tip solvable.
-        diag = np.maximum(np.einsum("nii->ni", JtJ), _LM_DIAG_FLOOR)
-        A = JtJ + lam[act, None, None] * diag[:, :, None] * eye
-        step = -np.linalg.solve(A, g[..., None])[..., 0]
-        trial = theta[act] + step
-        r_new = _frame_residuals(p, alpha, trial, data[act], w, False)
-        c_new = np.einsum("nr,nr->n", r_new, r_new)
-        better = c_new <= cost[act]
-        idx = np.flatnonzero(act)
-        acc = idx[better]
-        small = (np.abs(step).max(axis=1) < ANGLE_XTOL) | (
-            cost[act] - c_new <= ANGLE_FTOL * np.maximum(cost[act], _TINY_COST))
-        theta[acc] = trial[better]
-        r[acc] = r_new[better]
-        cost[acc] = c_new[better]
-        lam[acc] = np.maximum(lam[acc] / _LM_DOWN, _LM_LAMBDA_MIN)
-        lam[idx[~better]] *= _LM_UP
-        done[idx[small & better]] = True
-        done[idx[lam[idx] > _LM_LAMBDA_MAX]] = True  # no descent left: a minimum
-    return theta, done
-
-
-def _angles_of_new_frames(p, alpha, data, ref_data, ref_theta, w):
-    """Angles of frames not in the fit: the better of two starts per frame.
-
-    One start is the geometric guess, the other the angles of the fitted frame
-    whose PIP, DIP and tip are nearest (a k-d tree over the 9 coordinates).
-    """
-    guess, _ = solve_angles(p, alpha, data, _initial_angles(data[:, 2:5], p), coupling_weight=w)
-    _, nearest = cKDTree(ref_data[:, 2:5].reshape(len(ref_data), 9)).query(
-        data[:, 2:5].reshape(len(data), 9))
-    warm, _ = solve_angles(p, alpha, data, ref_theta[nearest], coupling_weight=w)
-    pick = _frame_cost(p, alpha, warm, data, w) < _frame_cost(p, alpha, guess, data, w)
-    return np.where(pick[:, None], warm, guess)
-
-
-class _Shared:
-    """The shared parameters: which paper entries are free, their vector, the priors."""
-
-    def __init__(self, p_base, alpha, spec, *, fit_alpha, rigid, priors=(), prior_weight=0.0):
-        self.p_base = np.array(p_base, dtype=float)
-        self.alpha = float(alpha)
-        self.spec = spec  # tuple of (name, paper indices)
-        self.fit_alpha = fit_alpha
-        self.rigid = rigid
-        self.priors = tuple(priors) if prior_weight > 0 and spec else ()
-        self.prior_weight = prior_weight
-        self.names = [name for name, _ in spec] + (["alpha"] if fit_alpha else [])
-        self.names += list(_RIGID) if rigid else []
-        self.m = len(self.names)
-
-    def vector(self, p, alpha):
-        """The shared vector of a finger: log semi-axes and lengths, log alpha, correction."""
-        vals = [np.log(p[idx[0]]) for _, idx in self.spec]
-        if self.fit_alpha:
-            vals.append(np.log(alpha))
-        if self.rigid:
-            vals.extend([0.0] * 6)
-        return np.array(vals, dtype=float)
-
-    def unpack(self, s):
-        """Paper parameters (12,), alpha and the rigid correction (6,) or None."""
-        p = self.p_base.copy()
-        for (_, idx), v in zip(self.spec, s, strict=False):
-            p[list(idx)] = np.exp(v)
-        j = len(self.spec)
-        alpha = np.exp(s[j]) if self.fit_alpha else self.alpha
-        j += int(self.fit_alpha)
-        correction = s[j:j + 6] if self.rigid else None
-        return p, alpha, correction
-
-    def values(self, s):
-        """The shared parameters by name, in their units (mm, alpha, rad and mm)."""
-        k = len(self.spec) + int(self.fit_alpha)
-        return dict(zip(self.names, np.concatenate([np.exp(s[:k]), s[k:]]), strict=True))
-
-    def prior(self, p):
-        return np.array([self.prior_weight * np.log(p[i] / p[j]) for i, j in self.priors])
-
-
-def _corrected(data, correction):
-    """Registered landmarks moved by the rigid correction (rotation vector, translation)."""
-    if correction is None:
-        return data
-    R = Rotation.from_rotvec(correction[:3]).as_matrix()
-    return data @ R.T + correction[3:]
+# ---------------------------------------------------------------------- the solvers
 
 
 class _Projected:
@@ -801,7 +464,7 @@ def fit_finger(
         device's frame, mm (e.g. ``condyle.io.read_leap(path).markers``); frames
         with NaN are left out.
     model : {"elliptic", "circular"}
-        Which joints to fit (see the module's notes for the parameters).
+        Which joints to fit (the parameters: :mod:`condyle.fit.finger_model`).
     mask : array_like of bool, shape (n_frames,) or (n_frames, 5), optional
         True where valid (a reader's mask of dropped frames).
     start : Finger, optional

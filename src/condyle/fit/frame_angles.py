@@ -1,0 +1,147 @@
+"""Every frame's joint angles for a fixed finger: the per-frame solve of the finger fit.
+
+Once the finger (the shared parameters of :mod:`condyle.fit.finger_model`) is
+fixed, the frames of a recording are independent: each frame's four angles
+minimise that frame's residuals alone. :func:`solve_angles` solves all frames
+at once, a Levenberg-Marquardt with one damping per frame. In
+:func:`~condyle.fit.finger.fit_finger` it starts the fit from a geometric guess
+(:func:`_initial_angles`, every joint taken as a circle), eliminates the angles
+inside the variable-projection solver, and fits the held-out frames with the
+finger held fixed (:func:`_angles_of_new_frames`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .finger_model import (
+    _C1,
+    _C2,
+    COUPLING_WEIGHT,
+    _frame_cost,
+    _frame_jacobian,
+    _frame_residuals,
+)
+
+__all__ = ["solve_angles"]
+
+#: Bound on iterations, tolerances on step (rad) and relative cost decrease, of the
+#: per-frame angle solver.
+ANGLE_MAX_ITER = 100
+ANGLE_XTOL = 1e-10
+ANGLE_FTOL = 1e-12
+# Levenberg-Marquardt damping of the angle solver: start, factors, bounds.
+_LM_LAMBDA0 = 1e-3
+_LM_DOWN = 3.0
+_LM_UP = 4.0
+_LM_LAMBDA_MIN = 1e-12
+_LM_LAMBDA_MAX = 1e10
+_LM_DIAG_FLOOR = 1e-12
+_TINY_COST = 1e-300
+
+
+def _initial_angles(points, p):
+    """Angles from the registered PIP, DIP and tip by geometry, as if every joint were a circle.
+
+    ``points`` is (n, 3, 3) in frame 0. theta1 is the direction of the
+    finger's points in the x-z plane; the F/E angles are the turns between
+    consecutive bones in the finger's own plane.
+    """
+    # The points lie (nearly) on a line through the origin in the x-z projection, at
+    # theta1 from +z; its principal axis is robust where a flexed finger's z nears 0.
+    x, z = points[..., 0], points[..., 2]
+    t1 = 0.5 * np.arctan2(2 * np.sum(x * z, axis=1), np.sum(z * z - x * x, axis=1))
+    # Planar coordinates: Y = y, Z along the abducted z (from the MCP F/E centre).
+    Y = points[..., 1]
+    Z = points[..., 0] * np.sin(t1)[:, None] + points[..., 2] * np.cos(t1)[:, None]
+    Z = Z - (p[_C1] - p[_C2])
+    Y0 = np.concatenate([np.zeros((len(Y), 1)), Y], axis=1)
+    Z0 = np.concatenate([np.zeros((len(Z), 1)), Z], axis=1)
+    heading = np.arctan2(np.diff(Y0, axis=1), np.diff(Z0, axis=1))
+    rel = np.diff(np.concatenate([np.zeros((len(Y), 1)), heading], axis=1), axis=1)
+    rel = (rel + np.pi) % (2 * np.pi) - np.pi
+    return np.column_stack([t1, rel])
+
+
+
+def solve_angles(p, alpha, data, theta0, *, coupling_weight=COUPLING_WEIGHT,
+                 max_iter=ANGLE_MAX_ITER):
+    """Every frame's angles for a fixed finger: Levenberg-Marquardt, one damping per frame.
+
+    Frames are independent once the finger is fixed, so each gets its own
+    4 x 4 damped Gauss-Newton step and its own damping (a single trust region
+    over all frames would let the worst frame set everyone's step).
+
+    Parameters
+    ----------
+    p : array_like, shape (12,)
+        The paper's parameters, mm.
+    alpha : float
+        Coupling ratio.
+    data : ndarray, shape (n, 5, 3)
+        Landmarks in the finger's frame, mm (only PIP, DIP and tip are used).
+    theta0 : ndarray, shape (n, 4)
+        Starting angles, rad.
+    coupling_weight : float
+        Weight of the soft coupling residual, mm/rad.
+    max_iter : int
+        Bound on iterations.
+
+    Returns
+    -------
+    theta : ndarray, shape (n, 4)
+        rad.
+    converged : ndarray of bool, shape (n,)
+        Frames whose step or cost change fell below tolerance.
+    """
+    theta = np.array(theta0, dtype=float)
+    n = theta.shape[0]
+    w = coupling_weight
+    r = _frame_residuals(p, alpha, theta, data, w, False)
+    cost = np.einsum("nr,nr->n", r, r)
+    lam = np.full(n, _LM_LAMBDA0)
+    done = np.zeros(n, dtype=bool)
+    eye = np.eye(4)
+    for _ in range(max_iter):
+        act = ~done
+        if not act.any():
+            break
+        J = _frame_jacobian(p, alpha, theta[act], w, False)
+        JtJ = np.einsum("nri,nrj->nij", J, J)
+        g = np.einsum("nri,nr->ni", J, r[act])
+        # Marquardt's scaling (diag of J^T J) keeps the step invariant to angle units;
+        # the floor keeps a frame whose DIP does not move the tip solvable.
+        diag = np.maximum(np.einsum("nii->ni", JtJ), _LM_DIAG_FLOOR)
+        A = JtJ + lam[act, None, None] * diag[:, :, None] * eye
+        step = -np.linalg.solve(A, g[..., None])[..., 0]
+        trial = theta[act] + step
+        r_new = _frame_residuals(p, alpha, trial, data[act], w, False)
+        c_new = np.einsum("nr,nr->n", r_new, r_new)
+        better = c_new <= cost[act]
+        idx = np.flatnonzero(act)
+        acc = idx[better]
+        small = (np.abs(step).max(axis=1) < ANGLE_XTOL) | (
+            cost[act] - c_new <= ANGLE_FTOL * np.maximum(cost[act], _TINY_COST))
+        theta[acc] = trial[better]
+        r[acc] = r_new[better]
+        cost[acc] = c_new[better]
+        lam[acc] = np.maximum(lam[acc] / _LM_DOWN, _LM_LAMBDA_MIN)
+        lam[idx[~better]] *= _LM_UP
+        done[idx[small & better]] = True
+        done[idx[lam[idx] > _LM_LAMBDA_MAX]] = True  # no descent left: a minimum
+    return theta, done
+
+
+def _angles_of_new_frames(p, alpha, data, ref_data, ref_theta, w):
+    """Angles of frames not in the fit: the better of two starts per frame.
+
+    One start is the geometric guess, the other the angles of the fitted frame
+    whose PIP, DIP and tip are nearest (a k-d tree over the 9 coordinates).
+    """
+    guess, _ = solve_angles(p, alpha, data, _initial_angles(data[:, 2:5], p), coupling_weight=w)
+    _, nearest = cKDTree(ref_data[:, 2:5].reshape(len(ref_data), 9)).query(
+        data[:, 2:5].reshape(len(data), 9))
+    warm, _ = solve_angles(p, alpha, data, ref_theta[nearest], coupling_weight=w)
+    pick = _frame_cost(p, alpha, warm, data, w) < _frame_cost(p, alpha, guess, data, w)
+    return np.where(pick[:, None], warm, guess)
