@@ -15,11 +15,11 @@ for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA
     os.environ.setdefault(var, "1")
 
 import argparse  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 import condyle  # noqa: E402
+from _bench import best_of  # noqa: E402
 from condyle import _kernels  # noqa: E402
 
 
@@ -62,15 +62,6 @@ def baseline_fk(p, theta):
     return T[:, :3, 3]
 
 
-def best_time(func, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = func()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1_000_000, help="poses (default 1e6)")
@@ -88,7 +79,7 @@ def main():
         ("condyle numpy back end", lambda: _kernels.fingertip(p, theta, backend="numpy")),
         ("baseline 4x4 matmul chain", lambda: baseline_fk(p, theta)),
     ]
-    results = {name: best_time(func, args.repeat) for name, func in rows}
+    results = {name: best_of(func, args.repeat) for name, func in rows}
     base_time, base_tips = results["baseline 4x4 matmul chain"]
     print(f"forward kinematics, {args.n:,} poses of the elliptic paper finger, one core, "
           f"best of {args.repeat} (numba: {'yes' if _kernels.HAVE_NUMBA else 'no'})")

@@ -40,21 +40,17 @@ import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 import condyle  # noqa: E402
+from _bench import best_of  # noqa: E402
 from condyle.ik import PointCloud  # noqa: E402
 
 SOLVED = 1e-6  # mm
 COUPLED = 1e-9  # rad
 
 
-def best_time(func, repeat):
+def cpu_best_of(func, repeat):
     # CPU time of this (single-threaded) process, so that other load on the machine
     # does not count against either side; the best of `repeat` runs.
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        out = func()
-        best = min(best, time.process_time() - t0)
-    return best, out
+    return best_of(func, repeat, clock=time.process_time)
 
 
 def stats(finger, theta, targets):
@@ -140,20 +136,20 @@ def main():
         ws = condyle.sample_workspace(finger, args.n, seed=args.seed, coupled=True)
         targets = ws.tips
         condyle.ik.solve(finger, targets[:100])  # compile outside the timing
-        t, res = best_time(lambda f=finger, x=targets: condyle.ik.solve(f, x), args.repeat)
+        t, res = cpu_best_of(lambda f=finger, x=targets: condyle.ik.solve(f, x), args.repeat)
         rate_newton = row(f"newton [{label}]", finger, len(targets), t, res.theta, targets)
         if label != "paper":
             continue
         cloud = PointCloud.build(finger, 8000, seed=args.seed + 1)  # not the targets
-        t, res = best_time(lambda f=finger, x=targets, c=cloud:
-                           condyle.ik.solve(f, x, method="pcl", cloud=c), args.repeat)
+        t, res = cpu_best_of(lambda f=finger, x=targets, c=cloud:
+                             condyle.ik.solve(f, x, method="pcl", cloud=c), args.repeat)
         row("pcl 8000", finger, len(targets), t, res.theta, targets)
-        t, res = best_time(lambda f=finger, x=targets, c=cloud:
-                           condyle.ik.solve(f, x, method="pcl", cloud=c, refine=True),
-                           args.repeat)
+        t, res = cpu_best_of(lambda f=finger, x=targets, c=cloud:
+                             condyle.ik.solve(f, x, method="pcl", cloud=c, refine=True),
+                             args.repeat)
         row("pcl 8000 + refine", finger, len(targets), t, res.theta, targets)
         sub = targets[: args.scipy_n]
-        t, theta = best_time(lambda f=finger, x=sub: scipy_loop(f, x), 1)
+        t, theta = cpu_best_of(lambda f=finger, x=sub: scipy_loop(f, x), 1)
         rate_scipy = row("scipy least_squares loop", finger, len(sub), t, theta, sub,
                          f"{len(sub)} targets, extrapolated")
         robot, why = rtb_robot(finger)
@@ -163,7 +159,7 @@ def main():
         else:
             sub = targets[: args.rtb_n]
             rtb_loop(robot, sub[:10])
-            t, theta = best_time(lambda r=robot, x=sub: rtb_loop(r, x), 1)
+            t, theta = cpu_best_of(lambda r=robot, x=sub: rtb_loop(r, x), 1)
             rate_rtb = row("rtb ik_LM (uncoupled)", finger, len(sub), t, theta, sub,
                            f"{len(sub)} targets, extrapolated")
         paper_rates = (rate_newton, rate_scipy, rate_rtb)

@@ -14,23 +14,14 @@ from __future__ import annotations
 import argparse
 import csv
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 import condyle.io as cio
+from _bench import best_of
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-
-
-def best_of(fn, repeat):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def baseline_whitespace(path):

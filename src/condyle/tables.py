@@ -18,7 +18,45 @@ import numpy as np
 
 from ._validation import CondyleError, DataFileError
 
-__all__ = ["atomic_write", "read_table", "write_table"]
+__all__ = ["atomic_path", "atomic_write", "read_table", "write_table"]
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; move it there only on success.
+
+    For writers that want a file name rather than an open file (an animation
+    writer, say). The temporary name keeps ``path``'s extension, for writers
+    that choose the format by it. A failure inside the block leaves no partial
+    output: the temporary file is removed and ``path`` keeps what it had.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "x.txt"
+    >>> with atomic_path(out) as tmp:
+    ...     _ = tmp.write_text("hello")
+    >>> out.read_text()
+    'hello'
+    """
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    if not directory.is_dir():
+        raise CondyleError(f"{path}: the folder {directory} does not exist.")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}",
+                               dir=directory)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        # mkstemp makes the file private (0600); give it the usual permissions.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 @contextlib.contextmanager
@@ -26,7 +64,7 @@ def atomic_write(path, mode="w", **kwargs):
     """Open a temporary file beside ``path`` and move it there only on success.
 
     A failure inside the block leaves no partial output: the temporary file is
-    removed and ``path`` keeps what it had before.
+    removed and ``path`` keeps what it had before (see :func:`atomic_path`).
 
     Examples
     --------
@@ -37,23 +75,8 @@ def atomic_write(path, mode="w", **kwargs):
     >>> out.read_text()
     'hello'
     """
-    path = Path(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise CondyleError(f"{path}: the folder {directory} does not exist.")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, mode, **kwargs) as fh:
-            yield fh
-        # mkstemp makes the file private (0600); give it the usual permissions.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, mode, **kwargs) as fh:
+        yield fh
 
 
 def read_table(path, columns, *, aliases=None):
@@ -146,6 +169,8 @@ def write_table(path, columns, values, *, comment=None, fmt="%.10g"):
         The numbers; booleans are written as 0/1.
     comment : str, optional
         Lines written first, each prefixed with ``# ``.
+    fmt : str or sequence of str
+        printf format of every column, or one per column.
     """
     values = np.asarray(values)
     if values.ndim != 2 or values.shape[1] != len(columns):

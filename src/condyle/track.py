@@ -60,7 +60,7 @@ TRACK_COLUMNS = (
 _MCP, _PIP, _DIP, _TIP = 1, 2, 3, 4
 
 
-def parse_frames(text, n_frames=None):
+def parse_frames(text, n_frames=None, *, name="frames"):
     """Frames ``"A:B"`` (1-based, inclusive) as a (first, last) pair.
 
     Parameters
@@ -69,6 +69,8 @@ def parse_frames(text, n_frames=None):
         ``"A:B"``, ``"A:"`` (to the end), ``":B"`` (from the start) or ``(A, B)``.
     n_frames : int, optional
         The recording's length, to check the range and fill an open end.
+    name : str
+        What the range is called in error messages (e.g. a command-line flag).
 
     Returns
     -------
@@ -90,23 +92,27 @@ def parse_frames(text, n_frames=None):
     if isinstance(text, str):
         parts = text.split(":")
         if len(parts) != 2:
-            raise CondyleError(f"frames {text!r}: expected A:B (1-based, inclusive).")
+            raise CondyleError(f"{name} {text!r}: expected A:B (1-based, inclusive).")
         try:
             first = int(parts[0]) if parts[0].strip() else 1
             last = int(parts[1]) if parts[1].strip() else n_frames
         except ValueError:
-            raise CondyleError(f"frames {text!r}: expected whole numbers A:B.") from None
+            raise CondyleError(f"{name} {text!r}: expected whole numbers A:B.") from None
         if last is None:
-            raise CondyleError(f"frames {text!r}: an open end needs the recording's length.")
+            raise CondyleError(f"{name} {text!r}: an open end needs the recording's length.")
     else:
         try:
             first, last = (int(v) for v in text)
         except (TypeError, ValueError):
-            raise CondyleError(f"frames {text!r}: expected a pair (first, last).") from None
+            raise CondyleError(f"{name} {text!r}: expected a pair (first, last).") from None
     if first < 1 or last < first:
-        raise CondyleError(f"frames {first}:{last}: expected 1 <= A <= B (1-based, inclusive).")
+        upper = "" if n_frames is None else f" <= {n_frames}"
+        raise CondyleError(
+            f"{name} {first}:{last}: expected 1 <= A <= B{upper} (1-based, inclusive)."
+        )
     if n_frames is not None and last > n_frames:
-        raise CondyleError(f"frames {first}:{last}: the recording has only {n_frames} frames.")
+        raise CondyleError(f"{name} {first}:{last}: expected 1 <= A <= B <= {n_frames}: "
+                           f"the recording has only {n_frames} frames.")
     return first, last
 
 

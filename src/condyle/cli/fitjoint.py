@@ -81,20 +81,9 @@ def register(sub):
 
 def _parse_rows(text, n):
     """1-based inclusive 'A:B' (either side may be empty) -> (first, last)."""
-    if text is None:
-        return 1, n
-    parts = text.split(":")
-    if len(parts) != 2:
-        raise CondyleError(f"--rows {text!r}: expected A:B, e.g. 1000:2500.")
-    try:
-        first = int(parts[0]) if parts[0].strip() else 1
-        last = int(parts[1]) if parts[1].strip() else n
-    except ValueError:
-        raise CondyleError(f"--rows {text!r}: expected whole numbers A:B.") from None
-    if not 1 <= first <= last <= n:
-        raise CondyleError(f"--rows {text}: expected 1 <= A <= B <= {n} (the file's frames, "
-                           "1-based, inclusive).")
-    return first, last
+    from ..track import parse_frames
+
+    return (1, n) if text is None else parse_frames(text, n, name="--rows")
 
 
 def _is_planar_csv(path):

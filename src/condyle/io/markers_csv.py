@@ -16,15 +16,13 @@ marker.
 from __future__ import annotations
 
 import csv
-import io
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from .._validation import CondyleError, DataFileError, as_markers
-from ..tables import atomic_write
+from ..tables import write_table
 from ._recording import Recording, units_scale
 from ._text import parse_block, read_text
 
@@ -218,14 +216,5 @@ def write_markers_csv(path, markers, names=None, *, frame_numbers=None, times=No
         formats.append("%.9g")
     table.append(rec.markers.reshape(rec.n_frames, -1))
     formats += [fmt] * (3 * rec.n_markers)
-    buf = io.StringIO()
-    buf.write("# condyle markers, mm\n")
-    for line in (comment or "").splitlines():
-        buf.write(f"# {line}\n")
-    buf.write(",".join(columns) + "\n")
-    np.savetxt(buf, np.hstack(table), delimiter=",", fmt=formats)
-    if str(path) == "-":
-        sys.stdout.write(buf.getvalue())
-        return
-    with atomic_write(path) as fh:
-        fh.write(buf.getvalue())
+    header = "condyle markers, mm" + (f"\n{comment}" if comment else "")
+    write_table(path, columns, np.hstack(table), comment=header, fmt=formats)

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import os
 from pathlib import Path
 
 import numpy as np
 
 from .._validation import CondyleError, as_angles, as_points, as_positive
 from ..finger import Finger
+from ..tables import atomic_path
 from ._figure import BAD_COLOR, ELLIPTIC_COLOR, TARGET_COLOR, label_3d, new_figure, set_equal_3d
 from .finger import METACARPAL_SHOWN, FingerDrawing, finger_geometry
 
@@ -93,10 +92,6 @@ def animate_finger(finger, theta, path, *, targets=None, reached=None, fps=DEFAU
     path = Path(path)
     if path.suffix.lower() != ".gif":
         raise CondyleError(f"{path}: the animation is written as a GIF; name it *.gif.")
-    directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise CondyleError(f"{path}: the folder {directory} does not exist.")
-
     from matplotlib.animation import PillowWriter
 
     frames = np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
@@ -133,19 +128,13 @@ def animate_finger(finger, theta, path, *, targets=None, reached=None, fps=DEFAU
         prefix = f"{title}: " if title else ""
         heading.set_text(f"{prefix}point {i + 1}/{n}, \u03b8 = ({deg})\u00b0")
 
-    # PillowWriter writes to a file name: write beside the target, then move it in place.
-    # Driving the writer directly (not FuncAnimation) draws each frame once, not twice.
-    tmp = directory / f".{path.name}.{os.getpid()}.tmp.gif"
-    try:
+    # PillowWriter writes to a file name. Driving the writer directly (not
+    # FuncAnimation) draws each frame once, not twice.
+    with atomic_path(path) as tmp:
         writer = PillowWriter(fps=fps)
         with writer.saving(fig, tmp, dpi):
             for k in range(len(frames)):
                 draw(k)
                 writer.grab_frame()
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
     return path
 
