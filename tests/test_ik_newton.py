@@ -80,6 +80,27 @@ def test_numpy_and_numba_back_ends_agree(finger):
     np.testing.assert_allclose(a.residual, b.residual, atol=1e-8)
 
 
+@pytest.mark.skipif(not kern.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("finger", [Finger.paper(), Finger.paper_elliptic()],
+                         ids=["paper", "elliptic"])
+def test_first_solve_by_blocks_equals_one_target_at_a_time(finger):
+    # The compiled first stage steps theta1's root for kern.BLOCK targets in lock-step and
+    # evaluates their starts together: a batch of two blocks and a part, and the same
+    # targets one call each, take the same steps to the same solutions.
+    ws = sample_workspace(finger, 2 * kern.BLOCK + 37, seed=3, coupled=True)
+    geom, box = finger.geometry, finger.coupled_limits
+    tables = engine.start_tables(geom, finger.alpha)
+    theta, err, iters = engine.first_solve(geom, finger.alpha, ws.tips, box, tables, True)
+    for k in range(0, len(ws.tips), 17):
+        one = engine.first_solve(geom, finger.alpha, ws.tips[k:k + 1], box, tables, True)
+        np.testing.assert_allclose(one[0][0], theta[k], rtol=0, atol=1e-12)
+        assert one[2][0] == iters[k]
+    # and the vectorised numpy stage agrees
+    th_np, err_np, _ = engine.first_solve(geom, finger.alpha, ws.tips, box, tables, False)
+    np.testing.assert_allclose(th_np, theta, atol=1e-9)
+    np.testing.assert_array_equal(err_np > EXACT, err > EXACT)
+
+
 @settings(max_examples=60)
 @given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.booleans())
 def test_property_in_limit_poses_are_solved(u1, u2, u3, elliptic):

@@ -1,12 +1,13 @@
 """The joint kernel: the vectorisable sine and cosine, and the contact against the angle form."""
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from condyle.joint import ellipse_contact, ellipse_contact_derivative
 from condyle.kernels import ellipse
-from condyle.kernels.backend import NUMPY
+from condyle.kernels.backend import HAVE_NUMBA, NUMPY
 
 _, contact_frame, contact_jet, contact_shape = NUMPY.get(ellipse.build)
 sincos = ellipse.poly_sincos  # what the compiled loops use
@@ -26,6 +27,37 @@ def test_sincos_within_an_ulp_of_libm():
 def test_sincos_property(x):
     s, c = sincos(np.float64(x))
     assert abs(s - np.sin(x)) <= 2 * ULP and abs(c - np.cos(x)) <= 2 * ULP
+
+
+def test_atan2_within_two_ulp_of_libm(rng):
+    n = 400_000
+    y = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8, n)
+    x = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8, n)
+    edges = np.array([0.0, -0.0, 1.0, -1.0, 1e-300, -1e-300, 3.0, -3.0])
+    y = np.concatenate([y, np.repeat(edges, edges.size)])
+    x = np.concatenate([x, np.tile(edges, edges.size)])
+    ref = np.arctan2(y, x)
+    got = ellipse.poly_atan2(y, x)
+    assert np.all(np.abs(got - ref) <= 2 * np.spacing(np.abs(ref)))
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(ref))  # (atan2(-0, 1) = -0)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+def test_compiled_atan2_is_the_numpy_form(rng):
+    from condyle.kernels.backend import compiled, entry
+
+    atan2 = compiled().get(ellipse.build_trig)[1]
+
+    @entry
+    def run(y, x, out):  # pragma: no cover - compiled
+        for i in range(y.shape[0]):
+            out[i] = atan2(y[i], x[i])
+
+    y, x = rng.normal(size=(2, 10_000))
+    out = np.empty_like(y)
+    run(y, x, out)
+    ref = ellipse.poly_atan2(y, x)  # (the compiled form may fuse a multiply and an add)
+    assert np.all(np.abs(out - ref) <= 2 * np.spacing(np.abs(ref)))
 
 
 @given(st.floats(0.01, 50), st.floats(0.01, 50), st.floats(-7, 7))

@@ -163,3 +163,32 @@ def test_solver_box_holds_an_unknown_at_its_bound_and_stops_at_its_iteration_bou
     x = start.copy()
     _compiled_batch(True, 2)(data, x, lo, hi, tuple(rules._replace(max_iter=1)), done, iters)
     assert not done.any() and np.all(iters == 1)
+
+
+def test_primed_solver_takes_the_callers_start_evaluation(rng):
+    from condyle.kernels import lm
+    from condyle.kernels.backend import NUMPY
+    from condyle.kernels.lm import Rules
+
+    _, data, start = _exp_problem(rng, 12)
+    rules = tuple(Rules(50, 1e-13, 1e-15, 1e-3, 3.0, 4.0, 1e-12, 1e10, 1e-12, 1e-300))
+    lo, hi = np.array([0.0, -5.0]), np.array([1.5, 5.0])
+    n = len(start)
+    plain = lm.make_solver(_exp_resjac, 2, bounded=True, backend=NUMPY)
+    primed = lm.make_solver(_exp_resjac, 2, bounded=True, primed=True, backend=NUMPY)
+    shapes = ((3, n), (3, 2, n), (3, n), (2, 2, n), (2, n), (2, n))
+    x_plain = np.ascontiguousarray(start.T)
+    done, iters = plain(0.0, data.T, x_plain, *[np.empty(s) for s in shapes], rules, lo, hi)
+    # Primed: the caller clips the start and evaluates it; the solve takes the same steps.
+    x = np.clip(start, lo, hi).T.copy()
+    work = [np.empty(s) for s in shapes]
+    _exp_resjac(0.0, data.T, x, work[0], work[1])
+    done_p, iters_p = primed(0.0, data.T, x, *work, rules, lo, hi)
+    np.testing.assert_array_equal(x, x_plain)
+    np.testing.assert_array_equal(done_p, done)
+    np.testing.assert_array_equal(iters_p, iters)
+    # A wrong evaluation handed in is taken as it is: the solve does not redo it.
+    x = np.clip(start, lo, hi).T.copy()
+    work = [np.zeros(s) for s in shapes]
+    _, iters_0 = primed(0.0, data.T, x, *work, rules, lo, hi)
+    np.testing.assert_array_equal(iters_0, 0)  # (a zero residual: solved at the start)

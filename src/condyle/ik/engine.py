@@ -210,14 +210,14 @@ def correction(geom, alpha, numba):
     planar chain (theta2 and theta3 move its tip the same way), where d - d_s
     is quadratic in theta3, so theta3 and theta2 are smooth in (phi, s) right
     up to it (tabulated by the start's theta3, as before, they are not: there
-    the start missed by 5e-3 to 5e-2 rad). ``corr[0]`` is ``theta2 - phi``,
-    ``corr[1]`` theta3, each node (phi, s) solved exactly (theta3 >= 0); nodes
+    the start missed by 5e-3 to 5e-2 rad). ``corr[..., 0]`` is ``theta2 - phi``,
+    ``corr[..., 1]`` theta3, each node (phi, s) solved exactly (theta3 >= 0); nodes
     out of reach repeat the last one reached along s. ``corrp`` is ``(phi_0,
     1 / phi step, 1 / s step, 1, d_s at the phi nodes...)``.
     """
     t2s, phis, ds = _straight_reach(geom, alpha)
     if np.any(np.diff(phis) <= 0.0):  # pragma: no cover - not a finger-like chain
-        return np.zeros((2, 2, 2)), np.array([0.0, 1.0, 1.0, 0.0])
+        return np.zeros((4, 4, 2)), np.array([0.0, 1.0, 1.0, 0.0])
     phi = np.linspace(-np.pi, np.pi, CORR_N2)
     d_s = np.interp(phi, phis, ds)
     t2_fold = np.interp(phi, phis, t2s)
@@ -230,7 +230,7 @@ def correction(geom, alpha, numba):
     Y, Z = d * np.sin(P), d * np.cos(P) - geom.mcp_along
     targets = np.ascontiguousarray(np.stack([np.zeros_like(Y), Y, Z + geom.abd_along], axis=-1))
     raw = np.array([0.0, 1.0, 1.0, 0.0])
-    t2, t3 = kern.seed_np(geom, Y, Z, 1.0, tab, tabp, np.zeros((2, 2, 2)), raw)
+    t2, t3 = kern.seed_np(geom, Y, Z, 1.0, tab, tabp, np.zeros((4, 4, 2)), raw)
     start = np.stack([np.zeros_like(t2), t2, t3], axis=-1)
     box = np.array([[0.0, 0.0], [-2 * np.pi, 2 * np.pi], [0.0, 2 * np.pi]])
     theta, err, _ = solve_lm(geom, alpha, targets, start, box, numba)
@@ -242,7 +242,7 @@ def correction(geom, alpha, numba):
     # Out of reach: carry the last node reached along s (a forward fill).
     last = np.maximum.accumulate(np.where(ok, np.arange(CORR_N3), 0), axis=1)
     rows = np.arange(CORR_N2)[:, None]
-    corr = np.stack([T2[rows, last] - phi[:, None], T3[rows, last]])
+    corr = np.stack([T2[rows, last] - phi[:, None], T3[rows, last]], axis=-1)
     head = [-np.pi, (CORR_N2 - 1) / (2 * np.pi), (CORR_N3 - 1) / s_max, 1.0]
     return corr, np.concatenate([head, d_s])
 
@@ -252,7 +252,7 @@ def start_tables(geom, alpha):
     """The start tables of a finger (cached: they cost some 50 ms to build)."""
     tab, tabp = seed_table(geom, alpha)
     if geom.mcp_is_circle:  # a circular MCP: the table's start is exact
-        corr, corrp = np.zeros((2, 2, 2)), np.array([0.0, 1.0, 1.0, 0.0])
+        corr, corrp = np.zeros((4, 4, 2)), np.array([0.0, 1.0, 1.0, 0.0])
     else:
         # Built compiled where numba is there, whatever the back end: it only seeds.
         corr, corrp = correction(geom, alpha, kern.HAVE_NUMBA)

@@ -2,14 +2,16 @@
 
 * :mod:`~condyle.kernels.backend`: the numpy/numba mechanism, the compiled
   cache keyed on the sources' hash, chunks and workers;
-* :mod:`~condyle.kernels.ellipse`: one elliptic joint, and a vectorisable sine
-  and cosine;
+* :mod:`~condyle.kernels.ellipse`: one elliptic joint, and a vectorisable sine,
+  cosine and arctangent;
 * :mod:`~condyle.kernels.chain`: the finger's chain (tip, landmarks, frames and
   their derivatives);
 * :mod:`~condyle.kernels.lm`: the one bounded Levenberg-Marquardt for many small
   problems (the IK's, the fits' per-frame solves);
-* :mod:`~condyle.kernels.ik`: the inverse kinematics' per-target maths (eq.
-  (10)'s root, starts, the fingertip's residual for the solver);
+* :mod:`~condyle.kernels.roots`: the roots of eq. (10), theta1 from the target
+  (one root, or all of them; a block of targets in lock-step);
+* :mod:`~condyle.kernels.ik`: the inverse kinematics' per-target maths (starts,
+  the fingertip's residual for the solver, the compiled first stage);
 * :mod:`~condyle.kernels.finger_fit`: the whole-finger fit's frame angles,
   normal equations and projection.
 

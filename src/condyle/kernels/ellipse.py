@@ -1,4 +1,4 @@
-"""One elliptic joint's maths, and a sine and cosine the compiler can vectorise.
+"""One elliptic joint's maths, and a sine, cosine and arctangent the compiler can vectorise.
 
 The joint (the conventions of :mod:`condyle.joint`): for the joint angle
 theta, the contact point on the ellipse of semi-axes ``across`` and ``along``
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["build", "poly_sincos"]
+__all__ = ["build", "build_trig", "make_atan2", "poly_atan2", "poly_sincos"]
 
 # pi/2 in two parts (the first with 33 significant bits, so that k * PIO2_HI is exact
 # for |k| < 2^20), and 2/pi.
@@ -60,8 +60,58 @@ def poly_sincos(x):
     return sin_x, cos_x
 
 
+# Cephes' rational approximation of atan on [0, 0.66] (atan x = x + x z P(z) / Q(z),
+# z = x^2), and tan(pi/8)'s neighbourhood split at 0.66 as Cephes does.
+_AP = (-8.750608600031904122785e-01, -1.615753718733365076637e01, -7.500855792314704667340e01,
+       -1.228866684490136173410e02, -6.485021904942025371773e01)
+_AQ = (2.485846490142306297962e01, 1.650270098316988542046e02, 4.328810604912902668951e02,
+       4.853903996359136964868e02, 1.945506571482613964425e02)
+AP0, AP1, AP2, AP3, AP4 = _AP
+AQ0, AQ1, AQ2, AQ3, AQ4 = _AQ
+ATAN_SPLIT = 0.66
+#: pi/4's rounding error, added back where the reduction subtracted pi/4.
+PIO4_LO = 3.061616997868382943065e-17
+
+
+def make_atan2(where):
+    """``atan2(y, x)`` built on the select ``where`` (:func:`numpy.where` for arrays,
+    a conditional expression when compiled), by arithmetic alone (see :data:`poly_atan2`)."""
+
+    def atan2(y, x):
+        ay, ax = np.abs(y), np.abs(x)
+        big = np.maximum(ay, ax)
+        # The octant: atan of t = min/max in [0, 1], then t above 0.66 moved by pi/4.
+        t = np.minimum(ay, ax) / where(big > 0.0, big, 1.0)
+        upper = t > ATAN_SPLIT
+        u = where(upper, (t - 1.0) / (t + 1.0), t)
+        z = u * u
+        p = (((AP0 * z + AP1) * z + AP2) * z + AP3) * z + AP4
+        q = ((((z + AQ0) * z + AQ1) * z + AQ2) * z + AQ3) * z + AQ4
+        a = u + u * (z * p / q) + where(upper, 0.25 * np.pi + PIO4_LO, 0.0)
+        a = where(ay > ax, 0.5 * np.pi - a, a)
+        a = where(np.signbit(x), np.pi - a, a)
+        return where(np.signbit(y), -a, a)
+
+    return atan2
+
+
+#: ``arctan2(y, x)`` (rad, in [-pi, pi]) of numpy arrays or scalars by arithmetic alone,
+#: what the compiled loops use: within 2 ulp of :func:`numpy.arctan2` for finite
+#: arguments (``poly_atan2(0, 0)`` is 0, as there).
+poly_atan2 = make_atan2(np.where)
+
+
 def _libm_sincos(x):
     return np.sin(x), np.cos(x)
+
+
+def build_trig(b):
+    """``(sincos, atan2)`` on back end ``b``: numpy's own on numpy (vectorised already),
+    compiled :func:`poly_sincos` and :func:`poly_atan2`, which the compiler can vectorise
+    where a libm call per element it cannot (and which are shorter in latency)."""
+    if b.name == "numpy":
+        return _libm_sincos, np.arctan2
+    return b.jit(poly_sincos), b.jit(make_atan2(b.where))
 
 
 def build(b):
@@ -72,10 +122,7 @@ def build(b):
     ``contact_shape`` (the derivatives by the semi-axes).
     """
     jit = b.jit
-
-    # numpy has its own vectorised sin and cos; compiled loops get the polynomial, which
-    # the compiler can vectorise (a libm call per element it cannot).
-    sincos = _libm_sincos if b.name == "numpy" else jit(poly_sincos)
+    sincos, _ = b.get(build_trig)
 
     @jit
     def parts(across, along, theta):

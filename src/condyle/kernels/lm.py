@@ -240,7 +240,7 @@ def _build_steps(b, m_fixed, rows_fixed, bounded):
     return size, sumsq, normal, damped_step, trial_point
 
 
-def make_solver(resjac, m=None, *, rows=None, bounded=False, backend=None):
+def make_solver(resjac, m=None, *, rows=None, bounded=False, primed=False, backend=None):
     """The solve of one small least-squares problem, ``solve(...) -> (done, iters)``.
 
     Parameters
@@ -263,6 +263,11 @@ def make_solver(resjac, m=None, *, rows=None, bounded=False, backend=None):
         ``hi (m,)``: the box the unknowns stay in (the start is clipped into
         it, an unknown at a bound whose descent points out is held, every
         step is clipped).
+    primed : bool
+        With True the caller has put the residuals and the Jacobian at the
+        start in ``r`` and ``J`` (say, evaluated for a whole block of problems
+        at once, where the compiler vectorises them), and the start in the box:
+        the solve does not evaluate them again.
     backend : Backend, optional
         The back end (default :func:`~condyle.kernels.backend.compiled`).
 
@@ -312,10 +317,11 @@ def make_solver(resjac, m=None, *, rows=None, bounded=False, backend=None):
         lam_min, lam_max, floor, tiny = rules[6], rules[7], rules[8], rules[9]
         cost_tol, max_step = extras(rules)
         n, rows = size(x, r)
-        if bounded:
+        if bounded and not primed:
             for a in range(n):
                 x[a] = clip(x[a], lo[a], hi[a])
-        resjac(params, data, x, r, J)
+        if not primed:
+            resjac(params, data, x, r, J)
         cost = sumsq(r, rows)
         lam = lam0 + 0.0 * cost
         active = cost > cost_tol
