@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
+from _bench import record
 from condyle import Finger
 from condyle.fit import finger as ff
 from condyle.fit import finger_model as fm
@@ -129,6 +130,9 @@ def main():
     rows.append(("  same, outer MINPACK lm (before)", len(lm), time.perf_counter() - t0, old.nfev,
                  old.rms, old.holdout_rms, np.abs(old.finger.to_paper() - full.finger.to_paper()
                                                   ).max(), old.converged))
+    record("fit_finger, all frames, elliptic", rows[3][2], "s",
+           f"{rows[4][2] / rows[3][2]:.1f}x faster than its outer solve on MINPACK's lm; "
+           f"{len(lm)} frames")
     for label, n, t, nfev, rms, held, dp, ok in rows:
         print(f"{label:<34}{n:>7}{t:>9.2f}{nfev:>6}{rms:>9.4f}{held:>9.4f}{dp:>13.4f}  {ok}")
 

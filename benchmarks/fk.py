@@ -31,7 +31,7 @@ import tracemalloc  # noqa: E402
 import numpy as np  # noqa: E402
 
 import condyle  # noqa: E402
-from _bench import best_of, paired_speedup, speedup_line  # noqa: E402
+from _bench import best_of, paired_speedup, record, speedup_line  # noqa: E402
 from condyle.kernels import backend, chain  # noqa: E402
 
 #: The goals of the issue this benchmark answers.
@@ -173,6 +173,9 @@ def main():
 
     print("\ngoals")
     for name, rate, ratio, diff, par in goals:
+        record(f"FK, {name}, one core", rate / 1e6, "M poses/s",
+               f"{ratio:.0f}x the batched 4x4-matrix numpy chain; max difference {diff:.1e} mm")
+        record(f"FK, {name}, workers=2", par["best"], "x workers=1", "wall time, 1e6 poses")
         print(f"  {name}: {rate / 1e6:.1f} M poses/s (>= {GOAL_RATE / 1e6:.0f} M: "
               f"{'met' if rate >= GOAL_RATE else 'NOT met'}), {ratio:.0f}x baseline (>= "
               f"{GOAL_RATIO:.0f}x: {'met' if ratio >= GOAL_RATIO else 'NOT met'}), max error "
@@ -183,7 +186,10 @@ def main():
     print(f"  small calls: 1 pose {t_one:.2f} us ({'met' if t_one <= GOAL_ONE_US else 'NOT met'}),"
           f" 100 poses {t_hundred:.2f} us "
           f"({'met' if t_hundred <= GOAL_HUNDRED_US else 'NOT met'})")
+    record("FK of 1 pose", t_one, "us", "CPU time per call")
+    record("FK of 100 poses", t_hundred, "us", "CPU time per call")
     if extra is not None:
+        record("FK of 1e7 poses, peak memory", 100 * extra, "% over the output")
         print(f"  memory: output + {100 * extra:.2f} % "
               f"({'met' if extra <= GOAL_MEMORY else 'NOT met'})")
 

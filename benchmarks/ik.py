@@ -40,7 +40,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 import condyle  # noqa: E402
-from _bench import best_of  # noqa: E402
+from _bench import best_of, record  # noqa: E402
 from condyle.ik import PointCloud  # noqa: E402
 
 SOLVED = 1e-6  # mm
@@ -169,6 +169,8 @@ def main():
         t2, res2 = best_of(lambda f=finger, x=big: condyle.ik.solve(f, x, workers=2), 1)
         row(f"newton [{label}] workers=2", finger, len(big), t2, res2.theta, big,
             f"{len(big):,} targets, wall time, {t1 / t2:.2f}x workers=1")
+        record(f"IK newton, {label}, workers=2", t1 / t2, "x workers=1",
+               f"wall time, {len(big):,} targets")
         if label != "paper":
             continue
         cloud = PointCloud.build(finger, 8000, seed=args.seed + 1)  # not the targets
@@ -208,6 +210,12 @@ def main():
     print(f"\nnewton / scipy loop: {rate_newton / rate_scipy:,.0f}x")
     if rate_rtb is not None:
         print(f"newton / rtb ik_LM:  {rate_newton / rate_rtb:,.0f}x")
+    against = f"{rate_newton / rate_rtb:,.0f}x rtb ik_LM" if rate_rtb else "rtb not installed"
+    for label, rate in goals:
+        worst = next(r[4] for r in rows if r[0] == f"newton [{label}]")
+        notes = [against] if label == "paper" else []
+        record(f"IK newton, {label}, one core", rate / 1e6, "M targets/s",
+               "; ".join([*notes, f"worst error {worst:.1e} mm"]))
     for label, rate in goals:
         print(f"goal newton >= {GOAL_RATE:,.0f} targets/s one core [{label}]: "
               f"{'met' if rate >= GOAL_RATE else 'NOT met'} ({rate:,.0f})")

@@ -221,6 +221,36 @@ def hand_fit(results, bench, flavour):
                  rows, flavour)
 
 
+#: (benchmark, figure) of the README's performance table, in order.
+PERFORMANCE = (
+    ("fk", "FK, paper_elliptic, one core"), ("fk", "FK, paper_elliptic, workers=2"),
+    ("fk", "FK of 1 pose"), ("fk", "FK of 100 poses"),
+    ("ik", "IK newton, paper, one core"), ("ik", "IK newton, paper_elliptic, one core"),
+    ("ik", "IK newton, paper, workers=2"), ("ik", "IK newton, paper_elliptic, workers=2"),
+    ("fit_finger", "fit_finger, all frames, elliptic"),
+)
+
+
+def figure(bench, name, what):
+    """One recorded figure of a benchmark's file."""
+    if name not in bench:
+        raise NumbersError(f"docs/numbers/bench has no {name}.json; run `make numbers`")
+    for f in bench[name]["figures"]:
+        if f["what"] == what:
+            return f
+    raise NumbersError(f"docs/numbers/bench/{name}.json has no figure {what!r}")
+
+
+def performance(results, bench, flavour):
+    rows = []
+    for name, what in PERFORMANCE:
+        f = figure(bench, name, what)
+        rows.append([what, f"{fmt(f['value'])} {f['unit']}", f.get("against", ""),
+                     f"``benchmarks/{name}.py``" if flavour == "rst"
+                     else f"`benchmarks/{name}.py`"])
+    return table(["what", "figure", "against", "benchmark"], rows, flavour)
+
+
 def _machine(m):
     return (f"{m.get('cpu', 'unknown CPU')}, {m.get('cores')} cores, {m.get('system')}, "
             f"Python {m.get('python')}, numpy {m.get('numpy')}")
@@ -250,7 +280,8 @@ def benchmarks(results, bench, flavour):
 
 
 RENDERERS = {"headline": headline, "dip-fits": dip_fits, "leap-fits": leap_fits,
-             "leap-tracks": leap_tracks, "hand-fit": hand_fit, "benchmarks": benchmarks}
+             "leap-tracks": leap_tracks, "hand-fit": hand_fit, "benchmarks": benchmarks,
+             "performance": performance}
 #: Regions made from results.json alone (the docs build checks these against its own run).
 FROM_RESULTS = ("headline", "dip-fits", "leap-fits", "leap-tracks", "hand-fit")
 
