@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 import condyle
 from condyle import CondyleError, Finger
 from condyle.ik import EXTENDED_LIMITS, engine, solve, solve_newton, theta1_from_target
+from condyle.ik.tables import start_tables
 from condyle.kernels import chain
 from condyle.kernels import ik as kern
 from condyle.workspace import sample_workspace
@@ -278,7 +279,7 @@ def test_elliptic_start_is_good_near_the_straight_finger(numba):
                       t3 / finger.alpha], axis=-1)
     targets = np.ascontiguousarray(finger.fk(theta))
     geom = finger.geometry
-    tables = engine.start_tables(geom, finger.alpha)
+    tables = start_tables(geom, finger.alpha)
     _, err, iters = engine.first_solve(geom, finger.alpha, targets, finger.coupled_limits,
                                          tables, numba)
     one_step = (iters <= 1) & (err < EXACT)

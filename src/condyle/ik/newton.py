@@ -45,6 +45,7 @@ from ..kernels import ik as kern
 from . import engine
 from ._result import IKResult
 from .engine import DEFAULT_TOL, EXTENDED_LIMITS, RETRY_TOL
+from .tables import start_tables
 
 __all__ = ["DEFAULT_TOL", "EXTENDED_LIMITS", "solve_newton", "theta1_from_target"]
 
@@ -174,7 +175,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
     box = finger.coupled_limits if respect_limits else EXTENDED_LIMITS.copy()
     if theta0 is not None:
         theta0 = engine.as_theta0(theta0, batch).reshape(-1, 4)
-    tables = engine.start_tables(geom, alpha)
+    tables = start_tables(geom, alpha)
 
     theta3 = np.zeros((n, 3))
     err = np.zeros(n)

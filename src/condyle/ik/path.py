@@ -41,6 +41,7 @@ import numpy as np
 from .._validation import CondyleError, as_angles, as_positive
 from . import engine, newton
 from ._result import IKResult
+from .tables import start_tables
 
 __all__ = ["MAX_JUMP", "MAX_PASSES", "solve_path"]
 
@@ -142,7 +143,7 @@ def _rebranch(finger, sub, theta, box, tol, max_jump, max_passes, numba):
     ``(m, 4)``, the extra iterations ``(m,)`` and how many points moved.
     """
     alpha, geom = finger.alpha, finger.geometry
-    tables = engine.start_tables(geom, alpha)
+    tables = start_tables(geom, alpha)
     sub = np.ascontiguousarray(sub)
     prev, own = theta[0], theta[1:]
     own_err = np.linalg.norm(finger.fk(own) - sub, axis=-1)
