@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .._words import plural
+from ..kernels import backend, chain
 
 # Four True booleans (one byte each) read as one 32-bit word, whatever the byte order.
 _ALL_FOUR = 0x01010101
@@ -16,6 +19,60 @@ __all__ = ["IKResult"]
 
 def _fmt(x):
     return f"{x:.3g}"
+
+
+class _Inputs(NamedTuple):
+    # The per-target inputs of IKResult.build, flat: theta (n, 4), target (n, 3),
+    # iterations (n,), reachable and stopped (n,) or None.
+    theta: np.ndarray
+    target: np.ndarray
+    iterations: np.ndarray
+    reachable: np.ndarray | None
+    stopped: np.ndarray | None
+
+
+class _Outputs(NamedTuple):
+    # IKResult's per-target arrays, flat, filled chunk by chunk by _fill.
+    tip: np.ndarray
+    residual: np.ndarray
+    converged: np.ndarray
+    within: np.ndarray
+    iterations: np.ndarray
+    reachable: np.ndarray | None
+    stopped: np.ndarray | None
+
+    @classmethod
+    def empty(cls, n, reachable, stopped):
+        # Uninitialised: each chunk's pages are first touched by the thread filling it.
+        flag = functools.partial(np.empty, n, dtype=bool)
+        return cls(np.empty((n, 3)), np.empty(n), flag(), flag(), np.empty(n, dtype=np.int64),
+                   flag() if reachable else None, flag() if stopped else None)
+
+
+def _flat(flags, batch):
+    """Per-target flags ``batch`` as bool ``(n,)``, or None."""
+    return None if flags is None else np.asarray(flags, dtype=bool).reshape(batch).reshape(-1)
+
+
+def _fill(g, ins, outs, lo, hi, tol, a, b):
+    """Rows ``[a, b)`` of ``outs`` from ``ins``: tips, residuals, limits and flags."""
+    theta, tip = ins.theta[a:b], outs.tip[a:b]
+    tip[:] = chain.fingertip(g, theta, "auto", 1)
+    d = tip - ins.target[a:b]
+    # einsum and the word view below, not norm and all(axis=-1): on 1e5 targets
+    # measured 24 -> 11 and 23 -> 10 ns per target (a tenth of the whole Newton IK).
+    residual = outs.residual[a:b]
+    np.sqrt(np.einsum("ij,ij->i", d, d), out=residual)
+    inside = (theta >= lo) & (theta <= hi)
+    within = outs.within[a:b]
+    np.equal(inside.view(np.uint32)[:, 0], _ALL_FOUR, out=within)
+    converged = outs.converged[a:b]
+    np.logical_and(residual <= tol, within, out=converged)
+    outs.iterations[a:b] = ins.iterations[a:b]
+    if outs.reachable is not None:
+        np.logical_or(ins.reachable[a:b], converged, out=outs.reachable[a:b])
+    if outs.stopped is not None:
+        np.logical_and(ins.stopped[a:b], ~converged, out=outs.stopped[a:b])
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +134,7 @@ class IKResult:
 
     @classmethod
     def build(cls, finger, theta, target, *, limits, method, tol, iterations, reachable=None,
-              stopped=None):
+              stopped=None, workers=None):
         """Assemble a result from angles: computes tips, residuals and flags.
 
         Parameters
@@ -85,30 +142,43 @@ class IKResult:
         finger : Finger
             The finger (coupling and limits as the solve used them).
         theta : ndarray, shape (..., 4)
-            Joint angles, rad.
+            Joint angles, rad (a solver's: not checked again).
         target : ndarray, shape (..., 3)
             Targets, mm.
         limits : ndarray, shape (4, 2)
             Joint limits, rad.
+        iterations, reachable, stopped : array_like, shape (...)
+            Per target: iterations (int), reachable and stopped (bool, or None).
+        workers : int, optional
+            Threads sharing a large batch (chunks of ``backend.CHUNK`` targets);
+            default every core this process may use.
         """
         theta = np.asarray(theta, dtype=float)
         target = np.asarray(target, dtype=float)
-        tip = finger.fk(theta)
-        d = tip - target
-        # einsum and the word view below, not norm and all(axis=-1): on 1e5 targets
-        # measured 24 -> 11 and 23 -> 10 ns per target (a tenth of the whole Newton IK).
-        residual = np.sqrt(np.einsum("...i,...i->...", d, d))
-        inside = np.ascontiguousarray((theta >= limits[:, 0]) & (theta <= limits[:, 1]))
-        within = inside.view(np.uint32)[..., 0] == _ALL_FOUR
-        converged = (residual <= tol) & within
         batch = theta.shape[:-1]
-        iterations = np.broadcast_to(np.asarray(iterations, dtype=np.int64), batch).copy()
-        if reachable is not None:
-            reachable = np.asarray(reachable, dtype=bool).reshape(batch) | converged
-        if stopped is not None:
-            stopped = np.asarray(stopped, dtype=bool).reshape(batch) & ~converged
-        return cls(theta, tip, target, residual, converged, within, reachable, iterations,
-                   method, float(tol), stopped=stopped)
+        n = int(np.prod(batch, dtype=np.int64))
+        outs = _Outputs.empty(n, reachable is not None, stopped is not None)
+        ins = _Inputs(np.ascontiguousarray(theta.reshape(n, 4)),
+                      np.broadcast_to(target, (*batch, 3)).reshape(n, 3),
+                      np.broadcast_to(np.asarray(iterations, dtype=np.int64), batch).reshape(n),
+                      _flat(reachable, batch), _flat(stopped, batch))
+        lo, hi = np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1])
+        g = finger.geometry
+        # One pass per chunk, on the workers: the chunk's tips, residuals and flags while
+        # its rows are in cache (each a pure function of its row: the same bits whatever
+        # the chunks or the threads).
+        backend.run_chunks(lambda a, b: _fill(g, ins, outs, lo, hi, tol, a, b), n,
+                           backend.resolve_workers(workers))
+        # One target (batch ()): the flags and the residual as numpy scalars, as the
+        # elementwise operations on its 0-d arrays give them; the iterations a 0-d array.
+        scalar = () if not batch else slice(None)
+        flags = [None if x is None else x.reshape(batch)[scalar]
+                 for x in (outs.residual, outs.converged, outs.within, outs.reachable,
+                           outs.stopped)]
+        residual, converged, within, reachable, stopped = flags
+        return cls(theta, outs.tip.reshape(*batch, 3), target, residual, converged, within,
+                   reachable, outs.iterations.reshape(batch), method, float(tol),
+                   stopped=stopped)
 
     # ------------------------------------------------------------------ summaries
     @property

@@ -45,6 +45,13 @@ EVOLUTE_MARGIN = 1.25
 #: With ``theta0``: candidates whose distances from it differ by less than this (rad) are
 #: tied, and the nearest of them solved to RETRY_TOL is returned.
 SAME_SOLUTION = 1e-3
+#: The retry stages (the root scan, the further starts) cut their batch into at least
+#: RETRY_SPLIT chunks of at least RETRY_CHUNK targets (at most ``backend.CHUNK``): they
+#: see a few % of the targets, each costing several microseconds, so that the default
+#: chunks would leave the whole stage on one thread; a thousand targets still amortise
+#: a thread hand-off (~50 us) 20 times over.
+RETRY_SPLIT = 16
+RETRY_CHUNK = 1024
 _BACKENDS = ("auto", "numba", "numpy")
 _, _contact_frame, _contact_jet, _ = NUMPY.get(ellipse.build)
 
@@ -74,6 +81,12 @@ def check_targets(targets, name="targets"):
     ...
     condyle._validation.CondyleError: Expected `targets` to lie within 1e+06 mm of the MCP ...
     """
+    try:
+        # One check of finiteness and range (two reductions, no temporaries)...
+        return as_points(targets, name, bound=MAX_COORDINATE)
+    except CondyleError:
+        pass
+    # ...and where it fails, the message: the one of as_points, or this one.
     targets = as_points(targets, name)
     far = np.abs(targets) > MAX_COORDINATE
     if far.any():
@@ -94,9 +107,15 @@ def use_numba(backend):
 
 
 # ---------------------------------------------------------------------- batch kernels
-def _batch(loop, func_np, geom, alpha, targets, extra, numba, workers):
-    """Run a per-target kernel over ``targets (n, 3)``: compiled, chunked on ``workers``
-    threads, or vectorised. Returns angles ``(n, 3)``, errors ``(n,)`` mm, iterations."""
+def retry_chunk(n):
+    """Targets per chunk for a retry stage's batch of ``n``: see :data:`RETRY_SPLIT`."""
+    return int(min(backend.CHUNK, max(RETRY_CHUNK, n // RETRY_SPLIT)))
+
+
+def _batch(loop, func_np, geom, alpha, targets, extra, numba, workers, chunk=backend.CHUNK):
+    """Run a per-target kernel over ``targets (n, 3)``: compiled, in chunks of ``chunk``
+    on ``workers`` threads, or vectorised. Returns angles ``(n, 3)``, errors ``(n,)`` mm,
+    iterations."""
     n = targets.shape[0]
     if not numba:
         return func_np(geom, alpha, targets, *extra)
@@ -104,7 +123,7 @@ def _batch(loop, func_np, geom, alpha, targets, extra, numba, workers):
     outs = (np.empty((n, 3)), np.empty(n), np.empty(n, dtype=np.int64))
     ga = chain.pack(geom)
     backend.run_chunks(lambda start, stop: loop(ga, alpha, targets, *extra, *outs, start, stop),
-                       n, backend.resolve_workers(workers))
+                       n, backend.resolve_workers(workers), chunk)
     return outs
 
 
@@ -117,12 +136,12 @@ def first_solve(geom, alpha, targets, box, tables, numba, workers=1):
 
 
 def solve_lm(geom, alpha, targets, start, box, numba, max_iter=kern.LM_MAX_ITER_RETRY,
-             workers=1):
+             workers=1, chunk=backend.CHUNK):
     """The bounded Levenberg-Marquardt from ``start (n, 3)`` for every target."""
     start = np.ascontiguousarray(start, dtype=float)
     rules = tuple(kern.RULES._replace(max_iter=float(max_iter)))
     return _batch(kern.lm_loop, kern.lm_np, geom, alpha, targets, (start, box, rules), numba,
-                  workers)
+                  workers, chunk)
 
 
 def theta1_roots(geom, targets, tol):
@@ -137,7 +156,7 @@ def plane_z(geom, t1, fx, fz):
     return (fx - u) * s + (fz - z) * c
 
 
-def all_roots(geom, targets, numba=True):
+def all_roots(geom, targets, numba=True, workers=1):
     """Up to ``MAX_ROOTS`` roots of eq. (10) per target, ``(n, MAX_ROOTS)`` rad (NaN: none).
 
     g(theta1) is monotone between its critical points (where the target
@@ -145,13 +164,16 @@ def all_roots(geom, targets, numba=True):
     found on a grid and refined by bisection, cut (-pi/2, pi/2) into pieces
     holding at most one root each: close pairs of roots are not missed
     (``all_roots`` of :mod:`condyle.kernels.ik`, compiled per target or
-    vectorised).
+    vectorised), the compiled one in chunks (:func:`retry_chunk`) on ``workers``
+    threads.
     """
     a, c = geom.abd_across, geom.abd_along
     targets = np.ascontiguousarray(targets)
     if numba and kern.HAVE_NUMBA:
-        roots = np.empty((targets.shape[0], MAX_ROOTS))
-        kern.all_roots_loop(a, c, targets, roots, 0, targets.shape[0])
+        n = targets.shape[0]
+        roots = np.empty((n, MAX_ROOTS))
+        backend.run_chunks(lambda *span: kern.all_roots_loop(a, c, targets, roots, *span), n,
+                           backend.resolve_workers(workers), retry_chunk(n))
         return roots
     return np.stack(np.broadcast_arrays(*kern.all_roots_np(a, c, targets[:, 0], targets[:, 2])),
                     axis=-1).reshape(-1, MAX_ROOTS)
@@ -209,7 +231,7 @@ def multi_start(geom, alpha, targets, starts, box, tol, numba, workers=1):
         if todo.size == 0:
             continue
         th, err, it = solve_lm(geom, alpha, targets[todo], starts[todo, j], box, numba,
-                               workers=workers)
+                               workers=workers, chunk=retry_chunk(todo.size))
         iters[todo] += it
         better = err < best_err[todo]
         best[todo[better]] = th[better]
@@ -355,7 +377,7 @@ def candidates(geom, alpha, targets, first, first_err, guess, box, tables, numba
     roots[:, 0] = tried
     near = near_evolute(geom, targets)
     if np.any(near):
-        roots[near] = all_roots(geom, targets[near], numba)
+        roots[near] = all_roots(geom, targets[near], numba, workers)
     starts = np.concatenate([guess[:, None],
                              starts_from(geom, targets, roots, tables, box, skip=tried)],
                             axis=1)

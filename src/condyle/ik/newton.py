@@ -190,7 +190,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
             todo = np.nonzero(err > min(tol, RETRY_TOL))[0]
             sub = flat[todo]
             if todo.size:
-                roots = engine.all_roots(geom, sub, numba)
+                roots = engine.all_roots(geom, sub, numba, workers)
                 tried, _ = engine.theta1_roots(geom, sub, kern.ROOT_TOL_START)
                 starts = engine.starts_from(geom, sub, roots, tables, box, skip=tried)
                 th, e, it, bounded = engine.multi_start(geom, alpha, sub, starts, box, tol,
@@ -219,10 +219,10 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
             idx = todo[still]
             wide = engine.starts_from(geom, sub[still], roots[still], tables, EXTENDED_LIMITS)
             _, e2, it2, _ = engine.multi_start(geom, alpha, sub[still], wide, EXTENDED_LIMITS,
-                                              tol, numba)
+                                              tol, numba, workers)
             iters[idx] += it2
             reachable[idx] = e2 <= tol
     theta = np.concatenate([theta3, theta3[:, 2:3] / alpha], axis=1).reshape(*batch, 4)
     return IKResult.build(finger, theta, targets, limits=finger.limits, method="newton", tol=tol,
                           iterations=iters.reshape(batch), reachable=reachable.reshape(batch),
-                          stopped=stopped.reshape(batch))
+                          stopped=stopped.reshape(batch), workers=workers)
