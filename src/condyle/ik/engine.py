@@ -52,6 +52,10 @@ SAME_SOLUTION = 1e-3
 #: a thread hand-off (~50 us) 20 times over.
 RETRY_SPLIT = 16
 RETRY_CHUNK = 1024
+#: The same for the retry stages' numpy (the starts, eq. (10)'s first root), whose
+#: operations hold the GIL between their loops: fewer, longer chunks.
+NUMPY_SPLIT = 4
+NUMPY_CHUNK = 2048
 _BACKENDS = ("auto", "numba", "numpy")
 _, _contact_frame, _contact_jet, _ = NUMPY.get(ellipse.build)
 
@@ -107,9 +111,19 @@ def use_numba(backend):
 
 
 # ---------------------------------------------------------------------- batch kernels
-def retry_chunk(n):
-    """Targets per chunk for a retry stage's batch of ``n``: see :data:`RETRY_SPLIT`."""
-    return int(min(backend.CHUNK, max(RETRY_CHUNK, n // RETRY_SPLIT)))
+def retry_chunk(n, split=RETRY_SPLIT, least=RETRY_CHUNK):
+    """Targets per chunk for a retry stage's batch of ``n``: see :data:`RETRY_SPLIT`.
+
+    The chunks depend on ``n`` alone, not on the workers, and every kernel chunked
+    so is a function of each target alone: the results are the same bits whatever
+    the workers.
+    """
+    return int(min(backend.CHUNK, max(least, -(-n // split))))
+
+
+def by_rows(func, n, workers, chunk):
+    """``func(start, stop)`` over ``[0, n)`` in chunks of ``chunk``, on ``workers`` threads."""
+    backend.run_chunks(func, n, backend.resolve_workers(workers), chunk)
 
 
 def _batch(loop, func_np, geom, alpha, targets, extra, numba, workers, chunk=backend.CHUNK):
@@ -144,10 +158,23 @@ def solve_lm(geom, alpha, targets, start, box, numba, max_iter=kern.LM_MAX_ITER_
                   workers, chunk)
 
 
-def theta1_roots(geom, targets, tol):
-    """The root of eq. (10) on (-pi/2, pi/2) and the in-plane Z, for targets ``(..., 3)`` mm."""
-    return kern.theta1_root_np(geom.abd_across, geom.abd_along, targets[..., 0],
-                               targets[..., 2], tol)
+def theta1_roots(geom, targets, tol, workers=1):
+    """The root of eq. (10) on (-pi/2, pi/2) and the in-plane Z, for targets ``(..., 3)`` mm.
+
+    A batch ``(n, 3)`` is solved in chunks (numpy, on ``workers`` threads).
+    """
+    a, c = geom.abd_across, geom.abd_along
+    if targets.ndim != 2:
+        return kern.theta1_root_np(a, c, targets[..., 0], targets[..., 2], tol)
+    n = targets.shape[0]
+    t1, Z = np.empty(n), np.empty(n)
+
+    def part(start, stop):
+        rows = targets[start:stop]
+        t1[start:stop], Z[start:stop] = kern.theta1_root_np(a, c, rows[:, 0], rows[:, 2], tol)
+
+    by_rows(part, n, workers, retry_chunk(n, NUMPY_SPLIT, NUMPY_CHUNK))
+    return t1, Z
 
 
 def plane_z(geom, t1, fx, fz):
@@ -172,19 +199,34 @@ def all_roots(geom, targets, numba=True, workers=1):
     if numba and kern.HAVE_NUMBA:
         n = targets.shape[0]
         roots = np.empty((n, MAX_ROOTS))
-        backend.run_chunks(lambda *span: kern.all_roots_loop(a, c, targets, roots, *span), n,
-                           backend.resolve_workers(workers), retry_chunk(n))
+        by_rows(lambda *span: kern.all_roots_loop(a, c, targets, roots, *span), n, workers,
+                retry_chunk(n))
         return roots
     return np.stack(np.broadcast_arrays(*kern.all_roots_np(a, c, targets[:, 0], targets[:, 2])),
                     axis=-1).reshape(-1, MAX_ROOTS)
 
 
-def starts_from(geom, targets, roots, tables, box, skip=None):
+def starts_from(geom, targets, roots, tables, box, skip=None, workers=1):
     """Starts ``(n, k, 3)``: each root with theta3 > 0, then < 0, then the box's middle.
 
     ``skip`` ``(n,)`` is a theta1 already tried with theta3 > 0 (the first
-    stage's root): that start is left out (NaN).
+    stage's root): that start is left out (NaN). In chunks (numpy, on
+    ``workers`` threads).
     """
+    n = targets.shape[0]
+    out = np.empty((n, 2 * roots.shape[1] + 1, 3))
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        out[rows] = _starts(geom, targets[rows], roots[rows], tables, box,
+                            None if skip is None else skip[rows])
+
+    by_rows(part, n, workers, retry_chunk(n, NUMPY_SPLIT, NUMPY_CHUNK))
+    return out
+
+
+def _starts(geom, targets, roots, tables, box, skip):
+    # starts_from on one chunk.
     n = targets.shape[0]
     planes = []
     for j in range(roots.shape[1]):
@@ -370,7 +412,7 @@ def candidates(geom, alpha, targets, first, first_err, guess, box, tables, numba
     roots : ndarray, shape (n, MAX_ROOTS)
         The roots of eq. (10), for the reachability check.
     """
-    tried, _ = theta1_roots(geom, targets, kern.ROOT_TOL_START)
+    tried, _ = theta1_roots(geom, targets, kern.ROOT_TOL_START, workers)
     # Outside the Ad/Ab ellipse's evolute eq. (10) has one root on (-pi/2, pi/2), the
     # first stage's: the root scan (the costly part) is only for the targets near or inside.
     roots = np.full((targets.shape[0], MAX_ROOTS), np.nan)
@@ -379,7 +421,8 @@ def candidates(geom, alpha, targets, first, first_err, guess, box, tables, numba
     if np.any(near):
         roots[near] = all_roots(geom, targets[near], numba, workers)
     starts = np.concatenate([guess[:, None],
-                             starts_from(geom, targets, roots, tables, box, skip=tried)],
+                             starts_from(geom, targets, roots, tables, box, skip=tried,
+                                         workers=workers)],
                             axis=1)
     theta, err, iters = run_starts(geom, alpha, targets, starts, box, numba, workers)
     theta = np.concatenate([first[:, None], theta], axis=1)

@@ -191,8 +191,9 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
             sub = flat[todo]
             if todo.size:
                 roots = engine.all_roots(geom, sub, numba, workers)
-                tried, _ = engine.theta1_roots(geom, sub, kern.ROOT_TOL_START)
-                starts = engine.starts_from(geom, sub, roots, tables, box, skip=tried)
+                tried, _ = engine.theta1_roots(geom, sub, kern.ROOT_TOL_START, workers)
+                starts = engine.starts_from(geom, sub, roots, tables, box, skip=tried,
+                                            workers=workers)
                 th, e, it, bounded = engine.multi_start(geom, alpha, sub, starts, box, tol,
                                                         numba, workers)
                 iters[todo] += it
@@ -217,7 +218,8 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
         if respect_limits and np.any(still):
             # Reachable at all? The same starts with the limits widened.
             idx = todo[still]
-            wide = engine.starts_from(geom, sub[still], roots[still], tables, EXTENDED_LIMITS)
+            wide = engine.starts_from(geom, sub[still], roots[still], tables, EXTENDED_LIMITS,
+                                      workers=workers)
             _, e2, it2, _ = engine.multi_start(geom, alpha, sub[still], wide, EXTENDED_LIMITS,
                                               tol, numba, workers)
             iters[idx] += it2
