@@ -72,11 +72,13 @@ def resolve_finger(finger, alpha, limits):
     return finger.replace(**changes) if changes else finger
 
 
-def check_targets(targets, name="targets"):
+def check_targets(targets, name="targets", workers=1):
     """Targets ``(..., 3)`` mm: finite, and within ``MAX_COORDINATE`` of the MCP on each axis.
 
     A target a kilometre away is a mistake (wrong units, a corrupt value); the
-    solvers' arithmetic (squares of coordinates) would overflow on it.
+    solvers' arithmetic (squares of coordinates) would overflow on it. A large
+    batch ``(n, 3)`` of floats is checked by chunks on ``workers`` threads (numpy's
+    reductions release the GIL).
 
     Examples
     --------
@@ -85,8 +87,15 @@ def check_targets(targets, name="targets"):
     ...
     condyle._validation.CondyleError: Expected `targets` to lie within 1e+06 mm of the MCP ...
     """
+    workers = backend.resolve_workers(workers)
     try:
         # One check of finiteness and range (two reductions, no temporaries)...
+        if (isinstance(targets, np.ndarray) and targets.dtype == np.float64
+                and targets.ndim == 2 and targets.shape[1] == 3
+                and targets.shape[0] >= backend.PARALLEL_MIN_CHUNKS * backend.CHUNK):
+            by_rows(lambda start, stop: as_points(targets[start:stop], name, bound=MAX_COORDINATE),
+                    targets.shape[0], workers, backend.CHUNK)
+            return targets
         return as_points(targets, name, bound=MAX_COORDINATE)
     except CondyleError:
         pass
@@ -250,9 +259,19 @@ def _starts(geom, targets, roots, tables, box, skip):
     return np.stack(starts, axis=1)
 
 
-def at_bound(iters, err, max_iter):
-    """Solves ``(n,)`` that ran to their iteration bound without reaching the target."""
-    return (iters >= max_iter) & (err > kern.STOP_TOL)
+def at_bound(iters, err, max_iter, workers=1):
+    """Solves ``(n,)`` that ran to their iteration bound without reaching the target.
+
+    In chunks on ``workers`` threads (numpy releases the GIL in its loops).
+    """
+    out = np.empty(iters.shape, dtype=bool)
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        np.logical_and(iters[rows] >= max_iter, err[rows] > kern.STOP_TOL, out=out[rows])
+
+    by_rows(part, iters.shape[0], workers, backend.CHUNK)
+    return out
 
 
 def multi_start(geom, alpha, targets, starts, box, tol, numba, workers=1):

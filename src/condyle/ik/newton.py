@@ -164,7 +164,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
     (array([13.39, 11.45]), True, True)
     """
     finger = engine.resolve_finger(finger, alpha, limits)
-    targets = engine.check_targets(targets)
+    targets = engine.check_targets(targets, workers=workers)
     tol = as_positive(tol, "tol")
     numba = engine.use_numba(backend)
     alpha = finger.alpha
@@ -184,7 +184,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
     stopped = np.zeros(n, dtype=bool)
     if n:
         theta3, err, iters = engine.first_solve(geom, alpha, flat, box, tables, numba, workers)
-        stopped = engine.at_bound(iters, err, kern.LM_MAX_ITER)
+        stopped = engine.at_bound(iters, err, kern.LM_MAX_ITER, workers)
         if theta0 is None:
             # Other starts for every target not solved to RETRY_TOL, even if within tol.
             todo = np.nonzero(err > min(tol, RETRY_TOL))[0]
