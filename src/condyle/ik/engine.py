@@ -56,6 +56,9 @@ RETRY_CHUNK = 1024
 #: operations hold the GIL between their loops: fewer, longer chunks.
 NUMPY_SPLIT = 4
 NUMPY_CHUNK = 2048
+#: Targets per chunk of :func:`pick_nearest`: its temporaries, ``(chunk, k, 4)`` with
+#: some ten candidates k, stay within a few MB (cache), whatever the batch.
+PICK_CHUNK = 8192
 _BACKENDS = ("auto", "numba", "numpy")
 _, _contact_frame, _contact_jet, _ = NUMPY.get(ellipse.build)
 
@@ -336,7 +339,7 @@ def guess_start(theta0, box):
     return np.clip(start, box[:, 0], box[:, 1])
 
 
-def pick_nearest(theta, err, theta0, alpha, limits, tol):
+def pick_nearest(theta, err, theta0, alpha, limits, tol, workers=1):
     """Index ``(n,)`` of the candidate nearest ``theta0`` among those that converge.
 
     Parameters
@@ -353,6 +356,8 @@ def pick_nearest(theta, err, theta0, alpha, limits, tol):
         The joint limits of ``converged``, rad.
     tol : float
         The residual tolerance of ``converged``, mm.
+    workers : int, optional
+        Threads sharing the targets, in chunks of :data:`PICK_CHUNK` (numpy).
 
     Returns
     -------
@@ -364,6 +369,19 @@ def pick_nearest(theta, err, theta0, alpha, limits, tol):
         within :data:`SAME_SOLUTION` of the nearest distance count as tied,
         and of those the nearest solved to :data:`RETRY_TOL` wins.
     """
+    n = theta.shape[0]
+    pick = np.empty(n, dtype=np.intp)
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        pick[rows] = _nearest(theta[rows], err[rows], theta0[rows], alpha, limits, tol)
+
+    by_rows(part, n, workers, PICK_CHUNK)
+    return pick
+
+
+def _nearest(theta, err, theta0, alpha, limits, tol):
+    # pick_nearest on one chunk.
     full = np.concatenate([theta, theta[..., 2:3] / alpha], axis=-1)
     dist = np.linalg.norm(full - theta0[:, None, :], axis=-1)
     exact = err <= tol

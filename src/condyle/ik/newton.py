@@ -209,7 +209,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
             cand, cerr, it, roots = engine.candidates(geom, alpha, flat, theta3, err, guess, box,
                                                       tables, numba, workers)
             iters += it
-            pick = engine.pick_nearest(cand, cerr, theta0, alpha, finger.limits, tol)
+            pick = engine.pick_nearest(cand, cerr, theta0, alpha, finger.limits, tol, workers)
             theta3 = cand[todo, pick]
             err = cerr[todo, pick]
             stopped[:] = False  # the candidates' solves are not traced one by one
