@@ -59,6 +59,9 @@ NUMPY_CHUNK = 2048
 #: Targets per chunk of :func:`pick_nearest`: its temporaries, ``(chunk, k, 4)`` with
 #: some ten candidates k, stay within a few MB (cache), whatever the batch.
 PICK_CHUNK = 8192
+#: Targets per chunk of :func:`candidates` (compiled): some ten solves each, so a chunk
+#: is tens of ms of work, its starts and candidates a few MB.
+CANDIDATE_CHUNK = 8192
 _BACKENDS = ("auto", "numba", "numpy")
 _, _contact_frame, _contact_jet, _ = NUMPY.get(ellipse.build)
 
@@ -448,20 +451,37 @@ def candidates(geom, alpha, targets, first, first_err, guess, box, tables, numba
         Iterations spent on the further starts.
     roots : ndarray, shape (n, MAX_ROOTS)
         The roots of eq. (10), for the reachability check.
+
+    Compiled, the targets are taken in chunks of :data:`CANDIDATE_CHUNK`, each
+    through every step on one of ``workers`` threads (the numpy back end: all
+    at once).
     """
-    tried, _ = theta1_roots(geom, targets, kern.ROOT_TOL_START, workers)
+    n = targets.shape[0]
+    k = 2 * MAX_ROOTS + 3  # the first stage's, the guess's, starts_from's
+    theta, err = np.empty((n, k, 3)), np.empty((n, k))
+    iters, roots = np.empty(n, dtype=np.int64), np.empty((n, MAX_ROOTS))
+    theta[:, 0], err[:, 0] = first, first_err
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        theta[rows, 1:], err[rows, 1:], iters[rows], roots[rows] = _candidates(
+            geom, alpha, targets[rows], guess[rows], box, tables, numba)
+
+    by_rows(part, n, workers, CANDIDATE_CHUNK if numba and kern.HAVE_NUMBA else max(n, 1))
+    return theta, err, iters, roots
+
+
+def _candidates(geom, alpha, targets, guess, box, tables, numba):
+    # candidates on one chunk: the further starts' solutions, iterations and roots.
+    tried, _ = theta1_roots(geom, targets, kern.ROOT_TOL_START)
     # Outside the Ad/Ab ellipse's evolute eq. (10) has one root on (-pi/2, pi/2), the
     # first stage's: the root scan (the costly part) is only for the targets near or inside.
     roots = np.full((targets.shape[0], MAX_ROOTS), np.nan)
     roots[:, 0] = tried
     near = near_evolute(geom, targets)
     if np.any(near):
-        roots[near] = all_roots(geom, targets[near], numba, workers)
+        roots[near] = all_roots(geom, targets[near], numba)
     starts = np.concatenate([guess[:, None],
-                             starts_from(geom, targets, roots, tables, box, skip=tried,
-                                         workers=workers)],
+                             starts_from(geom, targets, roots, tables, box, skip=tried)],
                             axis=1)
-    theta, err, iters = run_starts(geom, alpha, targets, starts, box, numba, workers)
-    theta = np.concatenate([first[:, None], theta], axis=1)
-    err = np.concatenate([first_err[:, None], err], axis=1)
-    return theta, err, iters, roots
+    return (*run_starts(geom, alpha, targets, starts, box, numba), roots)
