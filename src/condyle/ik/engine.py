@@ -7,6 +7,8 @@ bounded Levenberg-Marquardt from any starts in one batch call (:func:`solve_lm`,
 compiled per target or vectorised), and the choice among candidate solutions of
 the one nearest a known pose (:func:`pick_nearest`). The per-target maths is
 :mod:`condyle.kernels.ik`; the geometry a :class:`~condyle.geometry.Geometry`.
+Each batch step runs in chunks on ``workers`` threads; the chunks depend on the
+batch alone, so that the results are the same bits whatever the workers.
 """
 
 from __future__ import annotations
