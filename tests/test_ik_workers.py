@@ -158,3 +158,15 @@ def test_build_of_no_targets():
                          method="newton", tol=1e-6, iterations=np.zeros(0, dtype=int))
     assert res.tip.shape == (0, 3) and res.residual.shape == (0,) and res.reachable is None
     assert res.message == "newton: no targets."
+
+
+@pytest.mark.slow
+def test_the_numpy_back_end_shares_its_chunked_stages_too():
+    # The vectorised solves run whole; the retry stages' starts and roots in chunks
+    # (more than two of NUMPY_CHUNK targets retried).
+    finger = Finger.paper_elliptic()
+    wild = 2 * engine.NUMPY_CHUNK + 100
+    targets = batch(finger, wild + 1000, wild, seed=5)
+    one = solve_newton(finger, targets, backend="numpy", workers=1)
+    assert_same(one, solve_newton(finger, targets, backend="numpy", workers=2))
+    assert np.count_nonzero(~one.converged) > 2 * engine.NUMPY_CHUNK
