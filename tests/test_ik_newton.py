@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 import condyle
 from condyle import CondyleError, Finger
 from condyle.ik import EXTENDED_LIMITS, engine, solve, solve_newton, theta1_from_target
+from condyle.ik.tables import start_tables
 from condyle.kernels import chain
 from condyle.kernels import ik as kern
 from condyle.workspace import sample_workspace
@@ -89,7 +90,7 @@ def test_first_solve_by_blocks_equals_one_target_at_a_time(finger):
     # targets one call each, take the same steps to the same solutions.
     ws = sample_workspace(finger, 2 * kern.BLOCK + 37, seed=3, coupled=True)
     geom, box = finger.geometry, finger.coupled_limits
-    tables = engine.start_tables(geom, finger.alpha)
+    tables = start_tables(geom, finger.alpha)
     theta, err, iters = engine.first_solve(geom, finger.alpha, ws.tips, box, tables, True)
     for k in range(0, len(ws.tips), 17):
         one = engine.first_solve(geom, finger.alpha, ws.tips[k:k + 1], box, tables, True)
@@ -299,7 +300,7 @@ def test_elliptic_start_is_good_near_the_straight_finger(numba):
                       t3 / finger.alpha], axis=-1)
     targets = np.ascontiguousarray(finger.fk(theta))
     geom = finger.geometry
-    tables = engine.start_tables(geom, finger.alpha)
+    tables = start_tables(geom, finger.alpha)
     _, err, iters = engine.first_solve(geom, finger.alpha, targets, finger.coupled_limits,
                                          tables, numba)
     one_step = (iters <= 1) & (err < EXACT)

@@ -1,18 +1,17 @@
 """The inverse kinematics' engine: starts, candidates, branch choice, the batch solves.
 
 What every IK method of :mod:`condyle.ik` is a policy on (``newton``, ``pcl``'s
-refinement, ``path``): a finger's start tables (cached), the roots of eq. (10)
-(up to three per target), the starts they give, the bounded Levenberg-Marquardt
-from any starts in one batch call (:func:`solve_lm`, compiled per target or
-vectorised), and the choice among candidate solutions of the one nearest a known
-pose (:func:`pick_nearest`). The per-target maths is
+refinement, ``path``): the roots of eq. (10) (up to three per target), the
+starts they give with a finger's start tables (:mod:`condyle.ik.tables`), the
+bounded Levenberg-Marquardt from any starts in one batch call (:func:`solve_lm`,
+compiled per target or vectorised), and the choice among candidate solutions of
+the one nearest a known pose (:func:`pick_nearest`). The per-target maths is
 :mod:`condyle.kernels.ik`; the geometry a :class:`~condyle.geometry.Geometry`.
+Each batch step runs in chunks on ``workers`` threads; the chunks depend on the
+batch alone, so that the results are the same bits whatever the workers.
 """
 
 from __future__ import annotations
-
-import functools
-from typing import NamedTuple
 
 import numpy as np
 
@@ -38,22 +37,6 @@ RETRY_TOL = 1e-9
 #: of eq. (10) that points the finger forward). Wider than any joint's range, narrow
 #: enough that a point behind the palm or the back of the hand stays out of reach.
 EXTENDED_LIMITS = np.full((3, 2), [-0.5 * np.pi, 0.5 * np.pi])
-#: Samples of theta3 on [0, pi] from which the start table is made.
-TABLE_FINE = 8193
-#: Entries of the start table (uniform in sqrt(d_max - d)).
-TABLE_SIZE = 4097
-#: Newton steps making each entry exact, and their forward-difference step (rad).
-TABLE_NEWTON = 3
-TABLE_FD = 1e-7
-#: Nodes of the start table for an elliptic MCP: the target's direction phi on [-pi, pi]
-#: (513: 96 % of reachable targets then need one step, 64 % with 257), and s (the square
-#: root of its depth inside the straight finger's reach) from 0 to the deepest.
-CORR_N2 = 513
-CORR_N3 = 129
-#: The straight finger's reach is sampled on theta2 in [-pi - STRAIGHT_PAD, pi + STRAIGHT_PAD]
-#: (rad) at STRAIGHT_FINE points.
-STRAIGHT_PAD = 0.5
-STRAIGHT_FINE = 8193
 #: Roots of eq. (10) closer than this (rad) are the same root.
 SAME_ROOT = 1e-6
 #: Most roots of eq. (10) tried per target.
@@ -64,48 +47,28 @@ EVOLUTE_MARGIN = 1.25
 #: With ``theta0``: candidates whose distances from it differ by less than this (rad) are
 #: tied, and the nearest of them solved to RETRY_TOL is returned.
 SAME_SOLUTION = 1e-3
+#: The retry stages (the root scan, the further starts) cut their batch into at least
+#: RETRY_SPLIT chunks of at least RETRY_CHUNK targets (at most ``backend.CHUNK``): they
+#: see a few % of the targets, each costing several microseconds, so that the default
+#: chunks would leave the whole stage on one thread; a thousand targets still amortise
+#: a thread hand-off (~50 us) 20 times over.
+RETRY_SPLIT = 16
+RETRY_CHUNK = 1024
+#: The same for the retry stages' numpy (the starts, eq. (10)'s first root), whose
+#: operations hold the GIL between their loops: fewer, longer chunks.
+NUMPY_SPLIT = 4
+NUMPY_CHUNK = 2048
+#: Targets per chunk of :func:`pick_nearest`: its temporaries, ``(chunk, k, 4)`` with
+#: some ten candidates k, stay within a few MB (cache), whatever the batch.
+PICK_CHUNK = 8192
+#: Targets per chunk of :func:`candidates` (compiled): some ten solves each, so a chunk
+#: is tens of ms of work, its starts and candidates a few MB.
+CANDIDATE_CHUNK = 8192
 _BACKENDS = ("auto", "numba", "numpy")
 _, _contact_frame, _contact_jet, _ = NUMPY.get(ellipse.build)
 
 
-# ---------------------------------------------------------------------- set-up
-def seed_table(geom, alpha):
-    """Table of the flexion chain's reach at theta2 = 0, for ``seed`` of :mod:`condyle.kernels.ik`.
-
-    Returns ``tab (2, TABLE_SIZE)`` (theta3 and the tip's direction, by the
-    distance d from the MCP F/E centre, uniform in ``sqrt(d_max - d)``) and
-    ``tabp = (d_max, 1 / step)``.
-    """
-    t3 = np.linspace(0.0, np.pi, TABLE_FINE)
-    Y, Z, _, _ = chain.planar_tip(geom, np.zeros_like(t3), t3, t3 / alpha)
-    dist = np.hypot(Y, Z + geom.mcp_along)
-    # Keep the part where the reach shrinks as theta3 grows (all of it for a
-    # finger-like chain): there theta3 is a function of the distance.
-    shrinking = np.diff(dist) < 0
-    m = len(dist) if shrinking.all() else int(np.argmin(shrinking)) + 1
-    if m < 2:  # pragma: no cover - a chain whose reach grows with flexion
-        return np.zeros((2, TABLE_SIZE)), np.array([dist[0], 1.0])
-    s = np.sqrt(np.maximum(dist[0] - dist[:m], 0.0))
-    grid = np.linspace(0.0, s[-1], TABLE_SIZE)
-    # Each node's theta3 exact (Newton from the interpolated one): the start interpolates
-    # the nodes by cubics, to ~1e-13 rad, so that a circular MCP's start needs no step.
-    node = np.interp(grid, s, t3[:m])
-    reach = functools.partial(_reach, geom, alpha, dist[0])
-    for _ in range(TABLE_NEWTON):
-        here = reach(node)[0]
-        slope = (reach(node + TABLE_FD)[0] - here) / TABLE_FD
-        node = node - np.where(slope > 0.0, (here - grid) / np.where(slope > 0.0, slope, 1.0), 0.0)
-    tab = np.stack([node, reach(node)[1]])
-    return tab, np.array([dist[0], (TABLE_SIZE - 1) / s[-1]])
-
-
-def _reach(geom, alpha, d_max, t3):
-    # sqrt(d_max - d) and the tip's direction from the MCP F/E centre at theta2 = 0.
-    Y, Z, _, _ = chain.planar_tip(geom, np.zeros_like(t3), t3, t3 / alpha)
-    w = Z + geom.mcp_along
-    return np.sqrt(np.maximum(d_max - np.hypot(Y, w), 0.0)), np.arctan2(Y, w)
-
-
+# ---------------------------------------------------------------------- checks
 def resolve_finger(finger, alpha, limits):
     if not isinstance(finger, Finger):
         raise CondyleError(f"Expected `finger` to be a Finger, got {type(finger).__name__}.")
@@ -117,11 +80,13 @@ def resolve_finger(finger, alpha, limits):
     return finger.replace(**changes) if changes else finger
 
 
-def check_targets(targets, name="targets"):
+def check_targets(targets, name="targets", workers=1):
     """Targets ``(..., 3)`` mm: finite, and within ``MAX_COORDINATE`` of the MCP on each axis.
 
     A target a kilometre away is a mistake (wrong units, a corrupt value); the
-    solvers' arithmetic (squares of coordinates) would overflow on it.
+    solvers' arithmetic (squares of coordinates) would overflow on it. A large
+    batch ``(n, 3)`` of floats is checked by chunks on ``workers`` threads (numpy's
+    reductions release the GIL).
 
     Examples
     --------
@@ -130,6 +95,19 @@ def check_targets(targets, name="targets"):
     ...
     condyle._validation.CondyleError: Expected `targets` to lie within 1e+06 mm of the MCP ...
     """
+    workers = backend.resolve_workers(workers)
+    try:
+        # One check of finiteness and range (two reductions, no temporaries)...
+        if (isinstance(targets, np.ndarray) and targets.dtype == np.float64
+                and targets.ndim == 2 and targets.shape[1] == 3
+                and targets.shape[0] >= backend.PARALLEL_MIN_CHUNKS * backend.CHUNK):
+            by_rows(lambda start, stop: as_points(targets[start:stop], name, bound=MAX_COORDINATE),
+                    targets.shape[0], workers, backend.CHUNK)
+            return targets
+        return as_points(targets, name, bound=MAX_COORDINATE)
+    except CondyleError:
+        pass
+    # ...and where it fails, the message: the one of as_points, or this one.
     targets = as_points(targets, name)
     far = np.abs(targets) > MAX_COORDINATE
     if far.any():
@@ -150,9 +128,25 @@ def use_numba(backend):
 
 
 # ---------------------------------------------------------------------- batch kernels
-def _batch(loop, func_np, geom, alpha, targets, extra, numba, workers):
-    """Run a per-target kernel over ``targets (n, 3)``: compiled, chunked on ``workers``
-    threads, or vectorised. Returns angles ``(n, 3)``, errors ``(n,)`` mm, iterations."""
+def retry_chunk(n, split=RETRY_SPLIT, least=RETRY_CHUNK):
+    """Targets per chunk for a retry stage's batch of ``n``: see :data:`RETRY_SPLIT`.
+
+    The chunks depend on ``n`` alone, not on the workers, and every kernel chunked
+    so is a function of each target alone: the results are the same bits whatever
+    the workers.
+    """
+    return int(min(backend.CHUNK, max(least, -(-n // split))))
+
+
+def by_rows(func, n, workers, chunk):
+    """``func(start, stop)`` over ``[0, n)`` in chunks of ``chunk``, on ``workers`` threads."""
+    backend.run_chunks(func, n, backend.resolve_workers(workers), chunk)
+
+
+def _batch(loop, func_np, geom, alpha, targets, extra, numba, workers, chunk=backend.CHUNK):
+    """Run a per-target kernel over ``targets (n, 3)``: compiled, in chunks of ``chunk``
+    on ``workers`` threads, or vectorised. Returns angles ``(n, 3)``, errors ``(n,)`` mm,
+    iterations."""
     n = targets.shape[0]
     if not numba:
         return func_np(geom, alpha, targets, *extra)
@@ -160,7 +154,7 @@ def _batch(loop, func_np, geom, alpha, targets, extra, numba, workers):
     outs = (np.empty((n, 3)), np.empty(n), np.empty(n, dtype=np.int64))
     ga = chain.pack(geom)
     backend.run_chunks(lambda start, stop: loop(ga, alpha, targets, *extra, *outs, start, stop),
-                       n, backend.resolve_workers(workers))
+                       n, backend.resolve_workers(workers), chunk)
     return outs
 
 
@@ -173,96 +167,31 @@ def first_solve(geom, alpha, targets, box, tables, numba, workers=1):
 
 
 def solve_lm(geom, alpha, targets, start, box, numba, max_iter=kern.LM_MAX_ITER_RETRY,
-             workers=1):
+             workers=1, chunk=backend.CHUNK):
     """The bounded Levenberg-Marquardt from ``start (n, 3)`` for every target."""
     start = np.ascontiguousarray(start, dtype=float)
     rules = tuple(kern.RULES._replace(max_iter=float(max_iter)))
     return _batch(kern.lm_loop, kern.lm_np, geom, alpha, targets, (start, box, rules), numba,
-                  workers)
+                  workers, chunk)
 
 
-class Tables(NamedTuple):
-    tab: np.ndarray
-    tabp: np.ndarray
-    corr: np.ndarray
-    corrp: np.ndarray
+def theta1_roots(geom, targets, tol, workers=1):
+    """The root of eq. (10) on (-pi/2, pi/2) and the in-plane Z, for targets ``(..., 3)`` mm.
 
-
-def _straight_reach(geom, alpha):
-    # The straight finger's tip (theta3 = 0) as theta2 turns: its direction phi and
-    # distance d from the MCP F/E centre (0, -c2), by theta2 on STRAIGHT_FINE samples.
-    t2 = np.linspace(-np.pi - STRAIGHT_PAD, np.pi + STRAIGHT_PAD, STRAIGHT_FINE)
-    Y, Z, _, _ = chain.planar_tip(geom, t2, np.zeros_like(t2), np.zeros_like(t2))
-    w = Z + geom.mcp_along
-    phi = np.unwrap(np.arctan2(Y, w))
-    # (the straight finger at theta2 = 0 points along the axis: phi = 0 there)
-    phi -= 2 * np.pi * np.round(phi[STRAIGHT_FINE // 2] / (2 * np.pi))
-    return t2, phi, np.hypot(Y, w)
-
-
-def correction(geom, alpha, numba):
-    """Table ``(2, CORR_N2, CORR_N3)`` of the flexion angles by the target's polar position.
-
-    For an elliptic MCP the start of ``seed`` (:mod:`condyle.kernels.ik`) is read
-    from the target's direction phi and distance d about the MCP F/E centre,
-    through ``s = sqrt(d_s(phi) - d)``, where ``d_s(phi)`` is the straight
-    finger's reach in that direction: the straight finger is the fold of the
-    planar chain (theta2 and theta3 move its tip the same way), where d - d_s
-    is quadratic in theta3, so theta3 and theta2 are smooth in (phi, s) right
-    up to it (tabulated by the start's theta3, as before, they are not: there
-    the start missed by 5e-3 to 5e-2 rad). ``corr[..., 0]`` is ``theta2 - phi``,
-    ``corr[..., 1]`` theta3, each node (phi, s) solved exactly (theta3 >= 0); nodes
-    out of reach repeat the last one reached along s. ``corrp`` is ``(phi_0,
-    1 / phi step, 1 / s step, 1, d_s at the phi nodes...)``.
+    A batch ``(n, 3)`` is solved in chunks (numpy, on ``workers`` threads).
     """
-    t2s, phis, ds = _straight_reach(geom, alpha)
-    if np.any(np.diff(phis) <= 0.0):  # pragma: no cover - not a finger-like chain
-        return np.zeros((4, 4, 2)), np.array([0.0, 1.0, 1.0, 0.0])
-    phi = np.linspace(-np.pi, np.pi, CORR_N2)
-    d_s = np.interp(phi, phis, ds)
-    t2_fold = np.interp(phi, phis, t2s)
-    tab, tabp = seed_table(geom, alpha)
-    d_min = tabp[0] - ((TABLE_SIZE - 1) / tabp[1]) ** 2
-    s_max = np.sqrt(max(d_s.max() - d_min, 1e-12))
-    s = np.linspace(0.0, s_max, CORR_N3)
-    P, S = (g.ravel() for g in np.meshgrid(phi, s, indexing="ij"))
-    d = np.repeat(d_s, CORR_N3) - S * S
-    Y, Z = d * np.sin(P), d * np.cos(P) - geom.mcp_along
-    targets = np.ascontiguousarray(np.stack([np.zeros_like(Y), Y, Z + geom.abd_along], axis=-1))
-    raw = np.array([0.0, 1.0, 1.0, 0.0])
-    t2, t3 = kern.seed_np(geom, Y, Z, 1.0, tab, tabp, np.zeros((4, 4, 2)), raw)
-    start = np.stack([np.zeros_like(t2), t2, t3], axis=-1)
-    box = np.array([[0.0, 0.0], [-2 * np.pi, 2 * np.pi], [0.0, 2 * np.pi]])
-    theta, err, _ = solve_lm(geom, alpha, targets, start, box, numba)
-    ok = (err <= kern.STOP_TOL * 1e3).reshape(CORR_N2, CORR_N3)
-    T2 = theta[:, 1].reshape(CORR_N2, CORR_N3)
-    T3 = theta[:, 2].reshape(CORR_N2, CORR_N3)
-    # The fold itself is known: theta3 = 0 at the straight finger's theta2.
-    T2[:, 0], T3[:, 0], ok[:, 0] = t2_fold, 0.0, True
-    # Out of reach: carry the last node reached along s (a forward fill).
-    last = np.maximum.accumulate(np.where(ok, np.arange(CORR_N3), 0), axis=1)
-    rows = np.arange(CORR_N2)[:, None]
-    corr = np.stack([T2[rows, last] - phi[:, None], T3[rows, last]], axis=-1)
-    head = [-np.pi, (CORR_N2 - 1) / (2 * np.pi), (CORR_N3 - 1) / s_max, 1.0]
-    return corr, np.concatenate([head, d_s])
+    a, c = geom.abd_across, geom.abd_along
+    if targets.ndim != 2:
+        return kern.theta1_root_np(a, c, targets[..., 0], targets[..., 2], tol)
+    n = targets.shape[0]
+    t1, Z = np.empty(n), np.empty(n)
 
+    def part(start, stop):
+        rows = targets[start:stop]
+        t1[start:stop], Z[start:stop] = kern.theta1_root_np(a, c, rows[:, 0], rows[:, 2], tol)
 
-@functools.lru_cache(maxsize=32)
-def start_tables(geom, alpha):
-    """The start tables of a finger (cached: they cost some 50 ms to build)."""
-    tab, tabp = seed_table(geom, alpha)
-    if geom.mcp_is_circle:  # a circular MCP: the table's start is exact
-        corr, corrp = np.zeros((4, 4, 2)), np.array([0.0, 1.0, 1.0, 0.0])
-    else:
-        # Built compiled where numba is there, whatever the back end: it only seeds.
-        corr, corrp = correction(geom, alpha, kern.HAVE_NUMBA)
-    return Tables(tab, tabp, corr, corrp)
-
-
-def theta1_roots(geom, targets, tol):
-    """The root of eq. (10) on (-pi/2, pi/2) and the in-plane Z, for targets ``(..., 3)`` mm."""
-    return kern.theta1_root_np(geom.abd_across, geom.abd_along, targets[..., 0],
-                               targets[..., 2], tol)
+    by_rows(part, n, workers, retry_chunk(n, NUMPY_SPLIT, NUMPY_CHUNK))
+    return t1, Z
 
 
 def plane_z(geom, t1, fx, fz):
@@ -271,7 +200,7 @@ def plane_z(geom, t1, fx, fz):
     return (fx - u) * s + (fz - z) * c
 
 
-def all_roots(geom, targets, numba=True):
+def all_roots(geom, targets, numba=True, workers=1):
     """Up to ``MAX_ROOTS`` roots of eq. (10) per target, ``(n, MAX_ROOTS)`` rad (NaN: none).
 
     g(theta1) is monotone between its critical points (where the target
@@ -279,24 +208,42 @@ def all_roots(geom, targets, numba=True):
     found on a grid and refined by bisection, cut (-pi/2, pi/2) into pieces
     holding at most one root each: close pairs of roots are not missed
     (``all_roots`` of :mod:`condyle.kernels.ik`, compiled per target or
-    vectorised).
+    vectorised), the compiled one in chunks (:func:`retry_chunk`) on ``workers``
+    threads.
     """
     a, c = geom.abd_across, geom.abd_along
     targets = np.ascontiguousarray(targets)
     if numba and kern.HAVE_NUMBA:
-        roots = np.empty((targets.shape[0], MAX_ROOTS))
-        kern.all_roots_loop(a, c, targets, roots, 0, targets.shape[0])
+        n = targets.shape[0]
+        roots = np.empty((n, MAX_ROOTS))
+        by_rows(lambda *span: kern.all_roots_loop(a, c, targets, roots, *span), n, workers,
+                retry_chunk(n))
         return roots
     return np.stack(np.broadcast_arrays(*kern.all_roots_np(a, c, targets[:, 0], targets[:, 2])),
                     axis=-1).reshape(-1, MAX_ROOTS)
 
 
-def starts_from(geom, targets, roots, tables, box, skip=None):
+def starts_from(geom, targets, roots, tables, box, skip=None, workers=1):
     """Starts ``(n, k, 3)``: each root with theta3 > 0, then < 0, then the box's middle.
 
     ``skip`` ``(n,)`` is a theta1 already tried with theta3 > 0 (the first
-    stage's root): that start is left out (NaN).
+    stage's root): that start is left out (NaN). In chunks (numpy, on
+    ``workers`` threads).
     """
+    n = targets.shape[0]
+    out = np.empty((n, 2 * roots.shape[1] + 1, 3))
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        out[rows] = _starts(geom, targets[rows], roots[rows], tables, box,
+                            None if skip is None else skip[rows])
+
+    by_rows(part, n, workers, retry_chunk(n, NUMPY_SPLIT, NUMPY_CHUNK))
+    return out
+
+
+def _starts(geom, targets, roots, tables, box, skip):
+    # starts_from on one chunk.
     n = targets.shape[0]
     planes = []
     for j in range(roots.shape[1]):
@@ -320,9 +267,19 @@ def starts_from(geom, targets, roots, tables, box, skip=None):
     return np.stack(starts, axis=1)
 
 
-def at_bound(iters, err, max_iter):
-    """Solves ``(n,)`` that ran to their iteration bound without reaching the target."""
-    return (iters >= max_iter) & (err > kern.STOP_TOL)
+def at_bound(iters, err, max_iter, workers=1):
+    """Solves ``(n,)`` that ran to their iteration bound without reaching the target.
+
+    In chunks on ``workers`` threads (numpy releases the GIL in its loops).
+    """
+    out = np.empty(iters.shape, dtype=bool)
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        np.logical_and(iters[rows] >= max_iter, err[rows] > kern.STOP_TOL, out=out[rows])
+
+    by_rows(part, iters.shape[0], workers, backend.CHUNK)
+    return out
 
 
 def multi_start(geom, alpha, targets, starts, box, tol, numba, workers=1):
@@ -343,7 +300,7 @@ def multi_start(geom, alpha, targets, starts, box, tol, numba, workers=1):
         if todo.size == 0:
             continue
         th, err, it = solve_lm(geom, alpha, targets[todo], starts[todo, j], box, numba,
-                               workers=workers)
+                               workers=workers, chunk=retry_chunk(todo.size))
         iters[todo] += it
         better = err < best_err[todo]
         best[todo[better]] = th[better]
@@ -387,7 +344,7 @@ def guess_start(theta0, box):
     return np.clip(start, box[:, 0], box[:, 1])
 
 
-def pick_nearest(theta, err, theta0, alpha, limits, tol):
+def pick_nearest(theta, err, theta0, alpha, limits, tol, workers=1):
     """Index ``(n,)`` of the candidate nearest ``theta0`` among those that converge.
 
     Parameters
@@ -404,6 +361,8 @@ def pick_nearest(theta, err, theta0, alpha, limits, tol):
         The joint limits of ``converged``, rad.
     tol : float
         The residual tolerance of ``converged``, mm.
+    workers : int, optional
+        Threads sharing the targets, in chunks of :data:`PICK_CHUNK` (numpy).
 
     Returns
     -------
@@ -415,6 +374,19 @@ def pick_nearest(theta, err, theta0, alpha, limits, tol):
         within :data:`SAME_SOLUTION` of the nearest distance count as tied,
         and of those the nearest solved to :data:`RETRY_TOL` wins.
     """
+    n = theta.shape[0]
+    pick = np.empty(n, dtype=np.intp)
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        pick[rows] = _nearest(theta[rows], err[rows], theta0[rows], alpha, limits, tol)
+
+    by_rows(part, n, workers, PICK_CHUNK)
+    return pick
+
+
+def _nearest(theta, err, theta0, alpha, limits, tol):
+    # pick_nearest on one chunk.
     full = np.concatenate([theta, theta[..., 2:3] / alpha], axis=-1)
     dist = np.linalg.norm(full - theta0[:, None, :], axis=-1)
     exact = err <= tol
@@ -481,7 +453,28 @@ def candidates(geom, alpha, targets, first, first_err, guess, box, tables, numba
         Iterations spent on the further starts.
     roots : ndarray, shape (n, MAX_ROOTS)
         The roots of eq. (10), for the reachability check.
+
+    Compiled, the targets are taken in chunks of :data:`CANDIDATE_CHUNK`, each
+    through every step on one of ``workers`` threads (the numpy back end: all
+    at once).
     """
+    n = targets.shape[0]
+    k = 2 * MAX_ROOTS + 3  # the first stage's, the guess's, starts_from's
+    theta, err = np.empty((n, k, 3)), np.empty((n, k))
+    iters, roots = np.empty(n, dtype=np.int64), np.empty((n, MAX_ROOTS))
+    theta[:, 0], err[:, 0] = first, first_err
+
+    def part(start, stop):
+        rows = slice(start, stop)
+        theta[rows, 1:], err[rows, 1:], iters[rows], roots[rows] = _candidates(
+            geom, alpha, targets[rows], guess[rows], box, tables, numba)
+
+    by_rows(part, n, workers, CANDIDATE_CHUNK if numba and kern.HAVE_NUMBA else max(n, 1))
+    return theta, err, iters, roots
+
+
+def _candidates(geom, alpha, targets, guess, box, tables, numba):
+    # candidates on one chunk: the further starts' solutions, iterations and roots.
     tried, _ = theta1_roots(geom, targets, kern.ROOT_TOL_START)
     # Outside the Ad/Ab ellipse's evolute eq. (10) has one root on (-pi/2, pi/2), the
     # first stage's: the root scan (the costly part) is only for the targets near or inside.
@@ -493,7 +486,4 @@ def candidates(geom, alpha, targets, first, first_err, guess, box, tables, numba
     starts = np.concatenate([guess[:, None],
                              starts_from(geom, targets, roots, tables, box, skip=tried)],
                             axis=1)
-    theta, err, iters = run_starts(geom, alpha, targets, starts, box, numba, workers)
-    theta = np.concatenate([first[:, None], theta], axis=1)
-    err = np.concatenate([first_err[:, None], err], axis=1)
-    return theta, err, iters, roots
+    return (*run_starts(geom, alpha, targets, starts, box, numba), roots)

@@ -45,6 +45,7 @@ from ..kernels import ik as kern
 from . import engine
 from ._result import IKResult
 from .engine import DEFAULT_TOL, EXTENDED_LIMITS, RETRY_TOL
+from .tables import start_tables
 
 __all__ = ["DEFAULT_TOL", "EXTENDED_LIMITS", "solve_newton", "theta1_from_target"]
 
@@ -163,7 +164,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
     (array([13.39, 11.45]), True, True)
     """
     finger = engine.resolve_finger(finger, alpha, limits)
-    targets = engine.check_targets(targets)
+    targets = engine.check_targets(targets, workers=workers)
     tol = as_positive(tol, "tol")
     numba = engine.use_numba(backend)
     alpha = finger.alpha
@@ -174,7 +175,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
     box = finger.coupled_limits if respect_limits else EXTENDED_LIMITS.copy()
     if theta0 is not None:
         theta0 = engine.as_theta0(theta0, batch).reshape(-1, 4)
-    tables = engine.start_tables(geom, alpha)
+    tables = start_tables(geom, alpha)
 
     theta3 = np.zeros((n, 3))
     err = np.zeros(n)
@@ -183,15 +184,16 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
     stopped = np.zeros(n, dtype=bool)
     if n:
         theta3, err, iters = engine.first_solve(geom, alpha, flat, box, tables, numba, workers)
-        stopped = engine.at_bound(iters, err, kern.LM_MAX_ITER)
+        stopped = engine.at_bound(iters, err, kern.LM_MAX_ITER, workers)
         if theta0 is None:
             # Other starts for every target not solved to RETRY_TOL, even if within tol.
             todo = np.nonzero(err > min(tol, RETRY_TOL))[0]
             sub = flat[todo]
             if todo.size:
-                roots = engine.all_roots(geom, sub, numba)
-                tried, _ = engine.theta1_roots(geom, sub, kern.ROOT_TOL_START)
-                starts = engine.starts_from(geom, sub, roots, tables, box, skip=tried)
+                roots = engine.all_roots(geom, sub, numba, workers)
+                tried, _ = engine.theta1_roots(geom, sub, kern.ROOT_TOL_START, workers)
+                starts = engine.starts_from(geom, sub, roots, tables, box, skip=tried,
+                                            workers=workers)
                 th, e, it, bounded = engine.multi_start(geom, alpha, sub, starts, box, tol,
                                                         numba, workers)
                 iters[todo] += it
@@ -207,7 +209,7 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
             cand, cerr, it, roots = engine.candidates(geom, alpha, flat, theta3, err, guess, box,
                                                       tables, numba, workers)
             iters += it
-            pick = engine.pick_nearest(cand, cerr, theta0, alpha, finger.limits, tol)
+            pick = engine.pick_nearest(cand, cerr, theta0, alpha, finger.limits, tol, workers)
             theta3 = cand[todo, pick]
             err = cerr[todo, pick]
             stopped[:] = False  # the candidates' solves are not traced one by one
@@ -216,12 +218,13 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
         if respect_limits and np.any(still):
             # Reachable at all? The same starts with the limits widened.
             idx = todo[still]
-            wide = engine.starts_from(geom, sub[still], roots[still], tables, EXTENDED_LIMITS)
+            wide = engine.starts_from(geom, sub[still], roots[still], tables, EXTENDED_LIMITS,
+                                      workers=workers)
             _, e2, it2, _ = engine.multi_start(geom, alpha, sub[still], wide, EXTENDED_LIMITS,
-                                              tol, numba)
+                                              tol, numba, workers)
             iters[idx] += it2
             reachable[idx] = e2 <= tol
     theta = np.concatenate([theta3, theta3[:, 2:3] / alpha], axis=1).reshape(*batch, 4)
     return IKResult.build(finger, theta, targets, limits=finger.limits, method="newton", tol=tol,
                           iterations=iters.reshape(batch), reachable=reachable.reshape(batch),
-                          stopped=stopped.reshape(batch))
+                          stopped=stopped.reshape(batch), workers=workers)
