@@ -224,9 +224,8 @@ def hand_fit(results, bench, flavour):
 #: (benchmark, figure) of the README's performance table, in order.
 PERFORMANCE = (
     ("fk", "FK, paper_elliptic, one core"), ("fk", "FK, paper_elliptic, workers=2"),
-    ("fk", "FK of 1 pose"), ("fk", "FK of 100 poses"),
-    ("ik", "IK newton, paper, one core"), ("ik", "IK newton, paper_elliptic, one core"),
-    ("ik", "IK newton, paper, workers=2"), ("ik", "IK newton, paper_elliptic, workers=2"),
+    ("fk", "FK of 1 pose"), ("ik", "IK newton, paper, one core"),
+    ("ik", "IK newton, paper_elliptic, one core"), ("ik", "IK newton, paper, workers=2"),
     ("fit_finger", "fit_finger, all frames, elliptic"),
 )
 
