@@ -21,7 +21,10 @@ the same process on one core:
   coupling, an easier, redundant problem. Install it with the ``bench``
   extra (``pip install roboticstoolbox-python``); without it the row says so.
 
-Times are CPU seconds of this single-threaded process (best of ``--repeat``).
+Times are CPU seconds of this single-threaded process (best of ``--repeat``), except the
+``workers=2`` rows: wall time on ten times the targets, in ``--pairs`` alternating pairs of
+``workers=1`` and ``workers=2`` runs (the shortest of each), with the CPU-time bound that tells
+the machine's other load from a shortfall of the code.
 "solved" counts targets reached within 1e-6 mm by a pose within the joint
 limits; "coupled" those whose pose also keeps theta3 = alpha * theta4 (1e-9 rad).
 """
@@ -40,7 +43,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 import condyle  # noqa: E402
-from _bench import best_of, record  # noqa: E402
+from _bench import best_of, paired_speedup, record, speedup_line  # noqa: E402
 from condyle.ik import PointCloud  # noqa: E402
 
 SOLVED = 1e-6  # mm
@@ -138,6 +141,8 @@ def main():
     parser.add_argument("--repeat", type=int, default=3, help="best of this many runs")
     parser.add_argument("--scipy-n", type=int, default=1000, help="scipy loop subsample")
     parser.add_argument("--rtb-n", type=int, default=5000, help="ik_LM subsample")
+    parser.add_argument("--pairs", type=int, default=5,
+                        help="workers=1 / workers=2 pairs of the threaded rows")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--memory", type=int, default=0,
                         help="also trace the peak memory of newton on this many targets")
@@ -147,6 +152,7 @@ def main():
 
     rows = []
     goals = []
+    speedups = []
 
     def row(name, finger, n_timed, seconds, theta, targets, note=""):
         rate = n_timed / seconds
@@ -163,14 +169,18 @@ def main():
                              args.repeat)
         rate_newton = row(f"newton [{label}]", finger, len(targets), t, res.theta, targets)
         goals.append((label, rate_newton))
-        # Both cores, wall time (the big batches are chunked over threads).
+        # Both cores, wall time (the big batches are chunked over threads), in alternating
+        # pairs so that a change of the machine's load hits both sides.
         big = np.tile(targets, (10, 1))
-        t1, _ = best_of(lambda f=finger, x=big: condyle.ik.solve(f, x, workers=1), 1)
-        t2, res2 = best_of(lambda f=finger, x=big: condyle.ik.solve(f, x, workers=2), 1)
-        row(f"newton [{label}] workers=2", finger, len(big), t2, res2.theta, big,
-            f"{len(big):,} targets, wall time, {t1 / t2:.2f}x workers=1")
-        record(f"IK newton, {label}, workers=2", t1 / t2, "x workers=1",
-               f"wall time, {len(big):,} targets")
+        par = paired_speedup(lambda f=finger, x=big: condyle.ik.solve(f, x, workers=1),
+                             lambda f=finger, x=big: condyle.ik.solve(f, x, workers=2),
+                             args.pairs)
+        res2 = condyle.ik.solve(finger, big, workers=2)
+        row(f"newton [{label}] workers=2", finger, len(big), par["wall2"], res2.theta, big,
+            f"{len(big):,} targets, wall time, {par['best']:.2f}x workers=1")
+        speedups.append(speedup_line(f"newton [{label}] workers=2 against workers=1", par))
+        record(f"IK newton, {label}, workers=2", par["best"], "x workers=1",
+               f"wall time, {len(big):,} targets; CPU-time bound {par['bound']:.2f}x")
         if label != "paper":
             continue
         cloud = PointCloud.build(finger, 8000, seed=args.seed + 1)  # not the targets
@@ -206,6 +216,9 @@ def main():
             continue
         print(f"{name:<28}{rate:>12,.0f}{solved:>9.2%}{coupled:>9.2%}{worst:>11.2e}"
               f"{median:>11.2e}  {note}")
+    print()
+    for line in speedups:
+        print(line)
     rate_newton, rate_scipy, rate_rtb = paper_rates
     print(f"\nnewton / scipy loop: {rate_newton / rate_scipy:,.0f}x")
     if rate_rtb is not None:
