@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 import condyle
 from condyle import CondyleError, Finger
 from condyle.ik import EXTENDED_LIMITS, engine, solve, solve_newton, theta1_from_target
-from condyle.ik.tables import start_tables
+from condyle.ik.seeds import start_tables
 from condyle.kernels import chain
 from condyle.kernels import ik as kern
 from condyle.workspace import sample_workspace

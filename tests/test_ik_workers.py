@@ -5,7 +5,7 @@ import pytest
 
 from condyle import CondyleError, Finger
 from condyle.ik import IKResult, engine, solve_newton
-from condyle.ik.tables import start_tables
+from condyle.ik.seeds import start_tables
 from condyle.kernels import backend
 from condyle.kernels import ik as kern
 

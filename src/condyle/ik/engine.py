@@ -2,7 +2,7 @@
 
 What every IK method of :mod:`condyle.ik` is a policy on (``newton``, ``pcl``'s
 refinement, ``path``): the roots of eq. (10) (up to three per target), the
-starts they give with a finger's start tables (:mod:`condyle.ik.tables`), the
+starts they give with a finger's start tables (:mod:`condyle.ik.seeds`), the
 bounded Levenberg-Marquardt from any starts in one batch call (:func:`solve_lm`,
 compiled per target or vectorised), and the choice among candidate solutions of
 the one nearest a known pose (:func:`pick_nearest`). The per-target maths is

@@ -45,7 +45,7 @@ from ..kernels import ik as kern
 from . import engine
 from ._result import IKResult
 from .engine import DEFAULT_TOL, EXTENDED_LIMITS, RETRY_TOL
-from .tables import start_tables
+from .seeds import start_tables
 
 __all__ = ["DEFAULT_TOL", "EXTENDED_LIMITS", "solve_newton", "theta1_from_target"]
 

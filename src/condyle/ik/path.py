@@ -41,7 +41,7 @@ import numpy as np
 from .._validation import CondyleError, as_angles, as_positive
 from . import engine, newton
 from ._result import IKResult
-from .tables import start_tables
+from .seeds import start_tables
 
 __all__ = ["MAX_JUMP", "MAX_PASSES", "solve_path"]
 

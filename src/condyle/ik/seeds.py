@@ -1,4 +1,4 @@
-"""The inverse kinematics' start tables of a finger, built once and cached.
+"""The inverse kinematics' seeds: a finger's start tables, built once and cached.
 
 The first stage of every IK method (:func:`condyle.ik.engine.first_solve`)
 starts the bounded solve from a table of the flexion chain's reach at
