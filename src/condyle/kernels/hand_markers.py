@@ -51,6 +51,8 @@ _FINGER_MOVES = (1, 3, 5, 7)
 _NB = compiled()
 
 if _NB is not None:
+    import numba
+
     from .lm import make_solver
 
     _thumb_walk = _NB.get(spatial.build)[0]
@@ -58,6 +60,16 @@ if _NB is not None:
     _contact_jet = _NB.get(ellipse.build)[2]
     _unpack = chain.unpack
     jit = _NB.jit
+    # A digit's point and the residual are called, not inlined. numba inlines a callee
+    # by compiling its code afresh and copying it at every call site, recursively: the
+    # point (a whole chain walk) inlined into the residual, and the residual into the
+    # solver's three call sites, made the first solve compile for ~30 s (a finger) and
+    # ~55 s (the thumb), nearly all of it that inlining. Called, each is compiled once
+    # per process and shared by the loops that use it (~3 s a solve); the warm solve is
+    # as fast (a call costs nanoseconds against a residual's microsecond):
+    # ``benchmarks/hand_fit.py --cold``.
+    called = numba.njit(inline="never", fastmath=backend.FASTMATH, error_model="numpy",
+                        nogil=True)
 
     @jit
     def _planar(g, mcp, pip, dip, f):  # pragma: no cover - compiled
@@ -71,7 +83,7 @@ if _NB is not None:
             return j[0], j[1], j[2], j[3]
         return j[4], j[5], j[2], j[3]
 
-    @jit
+    @called
     def _finger_point(g, x, f, o, p, P, R, J):  # pragma: no cover - compiled
         # The point o (3,) fixed in frame f: p (3,), the frame's origin P (3,) and axes
         # R (3, 3) in frame 0, d p / d angles J (3, 4).
@@ -104,7 +116,7 @@ if _NB is not None:
                 jZ = j[7] - j[8] * (Yp - j[0])
                 J[0, c], J[1, c], J[2, c] = jZ * s1, jY, jZ * c1
 
-    @jit
+    @called
     def _thumb_point(t, x, f, o, p, P, R, J):  # pragma: no cover - compiled
         # As _finger_point for the thumb's walk (frames of spatial.THUMB_FRAME_NAMES).
         frames, joints = _thumb_walk(t, x[0], x[1], x[2], x[3], x[4])
@@ -146,7 +158,7 @@ if _NB is not None:
             J[row + m + c, c] = wl * pen[c] if beyond != 0.0 else 0.0
 
     def _make_resjac(point):
-        @jit
+        @called
         def resjac(params, data, x, r, J):  # pragma: no cover - compiled
             # data: the k points (3k), their seen flags (k), the prior state (m).
             g, fr, off, k = params[0], params[1][0], params[1][1], params[-1]
