@@ -1,6 +1,13 @@
 """fit_hand on the real hand recording, and its per-frame solve against scipy's sparse solver.
 
-Run: ``python benchmarks/hand_fit.py [--data ../shared/data] [--frames 6000] [--n 500]``.
+Run: ``python benchmarks/hand_fit.py [--data ../shared/data] [--frames 6000] [--n 500]
+[--cold]``.
+
+* with ``--cold``, first the cold start: a fresh process with an empty numba
+  cache (``NUMBA_CACHE_DIR`` a new temporary folder) fits the first
+  ``--cold-frames`` frames twice; the first fit compiles the hand's kernels,
+  the second runs them compiled: the CPU seconds of both, and their difference,
+  the compiling;
 
 * the fit of the whole recording, elliptic and circular: marker rms on the
   fitted and the held-out frames, wall and CPU time (this process's; the
@@ -21,17 +28,59 @@ for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA
     os.environ.setdefault(var, "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 import condyle.io as cio  # noqa: E402
+from _bench import best_of  # noqa: E402
 from condyle.fit.hand import fit_hand  # noqa: E402
 from condyle.fit.hand_model import MarkerModel, digit_columns, digit_record  # noqa: E402
 from condyle.kernels.hand_markers import solve_digit  # noqa: E402
 
 GOAL_SECONDS = 30.0
+#: Frames of the cold start's fits: enough for every kernel of the fit to run, few enough
+#: that the fit itself is a small part of the first call.
+COLD_FRAMES = 100
+#: Runs of condyle's per-frame solve, the fastest kept (one run is a few hundredths of a s).
+SOLVE_REPEAT = 5
+
+
+def cold_child(data, frames):
+    """In this (fresh) process: the CPU seconds of two identical fits, as JSON on stdout."""
+    c0 = time.process_time()
+    rec = cio.read_recording(Path(data) / "hand" / "recording.tsv")
+    times, rms = [], []
+    for _ in range(2):
+        t0 = time.process_time()
+        fit = fit_hand(rec, frames=slice(0, frames))
+        times.append(time.process_time() - t0)
+        rms.append(fit.rms)
+    print(json.dumps({"first": times[0], "second": times[1], "rms": rms,
+                      "process": time.process_time() - c0}))
+
+
+def cold_start(data, frames):
+    """:func:`cold_child` in a new process with an empty numba cache; its figures (dict)."""
+    with tempfile.TemporaryDirectory(prefix="condyle-cold-") as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        out = subprocess.run([sys.executable, __file__, "--data", data, "--cold-frames",
+                              str(frames), "--cold-child"], env=env, check=True,
+                             capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def print_cold(data, frames):
+    c = cold_start(data, frames)
+    print(f"cold start (empty numba cache, a new process): first fit_hand of {frames} frames "
+          f"CPU {c['first']:.1f} s, the same fit again {c['second']:.2f} s: compiling "
+          f"{c['first'] - c['second']:.1f} s; the process {c['process']:.1f} s in all "
+          f"(rms {c['rms'][0]:.6f} mm both times: {c['rms'][0] == c['rms'][1]})\n")
 
 
 def markers_system(fit, obs, valid):
@@ -85,7 +134,17 @@ def main():
                                               / "data"))
     parser.add_argument("--frames", type=int, default=6000)
     parser.add_argument("--n", type=int, default=500, help="frames of the solver comparison")
+    parser.add_argument("--cold", action="store_true",
+                        help="first time the cold start (kernels compiled, empty cache)")
+    parser.add_argument("--cold-frames", type=int, default=COLD_FRAMES,
+                        help="frames of the cold start's fits")
+    parser.add_argument("--cold-child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.cold_child:
+        cold_child(args.data, args.cold_frames)
+        return
+    if args.cold:
+        print_cold(args.data, args.cold_frames)
     rec = cio.read_recording(Path(args.data) / "hand" / "recording.tsv")
     fits = {}
     for elliptic in (True, False):  # the compiled kernels loaded (or compiled) untimed
@@ -105,13 +164,13 @@ def main():
     system = markers_system(fit, obs, valid)
     q0 = np.zeros((n, 21))
     condyle_states(fit, obs[:2], valid[:2], q0[:2])  # compiled (or loaded) before timing
-    t0 = time.process_time()
-    q_lm = condyle_states(fit, obs, valid, q0)
-    t_lm = time.process_time() - t0
+    t_lm, q_lm = best_of(lambda: condyle_states(fit, obs, valid, q0), SOLVE_REPEAT,
+                         clock=time.process_time)
     t0 = time.process_time()
     q_sp = scipy_states(system, q0)
     t_sp = time.process_time() - t0
-    print(f"\nper-frame solve of {n} frames from zero (CPU s, final marker rms mm):")
+    print(f"\nper-frame solve of {n} frames from zero (CPU s, condyle's best of "
+          f"{SOLVE_REPEAT}; final marker rms mm):")
     print(f"  condyle hand_markers    {t_lm:7.2f} s  rms {rms(system, q_lm):.3f}")
     print(f"  scipy trf sparse lsmr   {t_sp:7.2f} s  rms {rms(system, q_sp):.3f}  "
           f"({t_sp / t_lm:.1f}x condyle's time)")
