@@ -80,3 +80,48 @@ def test_bounded_iterations_reported(hand):
         penalised=np.ones(4, bool), weights=(1.0, 0.0, 1e3), rules=(3, *hand_markers.RULES[1:]))
     assert iters[0] <= 3 and np.isfinite(x).all()
     assert not done[0]
+
+
+# The per-frame solve's results for a fixed problem (coupling, prior and limits all
+# acting; one point unseen), recorded with the solve as it compiled before its point and
+# residual were called rather than inlined: how the kernels compile must not move them.
+REF_TOL = 1e-9  # rad
+REF_X = {
+    0: [[-0.13981485491256065, -0.08601432925813436, -0.08235741898406894,
+         -0.042859484453030325, -0.10687253798223031],
+        [0.17037740674639623, 0.20738050379921458, 0.020120963209629292,
+         0.2489816665004537, 0.3298672286269283],
+        [0.46873181837016176, 0.4497858917589765, 0.014414452155544006,
+         0.5814598378207929, 0.751930052742]],
+    2: [[-0.07943021326865503, -0.23660675548263427, -0.02696046610667092,
+         -0.07264408147328916],
+        [0.09546584856141552, 0.6290639949692521, -0.06454424580891463,
+         -0.04954567602409694],
+        [0.18295175451867754, 1.4419028598036816, -0.3504630261204918,
+         -0.6450838126540231]],
+}
+
+
+@pytest.mark.parametrize("d", sorted(REF_X))
+def test_solve_reference_values(hand, d):
+    record, thumb, _, cols = _digit(hand, d)
+    frames = [9, 6] if thumb else [8, 5]
+    lim = hand.limits[cols]
+    m = lim.shape[0]
+    q = np.linspace(lim[:, 0] * 0.3, lim[:, 1] * 0.6, 3)
+    off = np.array([[1.0, -7.0, 9.0], [-0.5, -6.0, 12.0]])
+    targets = hand_markers.digit_points(record, thumb, frames, off, q)[0] + [0.4, -0.3, 0.2]
+    seen = np.ones((3, 2), dtype=bool)
+    seen[1, 0] = False
+    x, done, _ = hand_markers.solve_digit(
+        record, thumb, frames, off, targets, seen, q * 0.9, np.zeros((3, m)), alpha=1.3,
+        limits=lim * 0.5, penalised=np.ones(m, bool), weights=(5.0, 0.1, 50.0))
+    assert done.all()
+    np.testing.assert_allclose(x, REF_X[d], rtol=0, atol=REF_TOL)
+    # Frame by frame, the same (each frame its own problem, its own damping).
+    for n in range(3):
+        one, _, _ = hand_markers.solve_digit(
+            record, thumb, frames, off, targets[n:n + 1], seen[n:n + 1], q[n:n + 1] * 0.9,
+            np.zeros((1, m)), alpha=1.3, limits=lim * 0.5, penalised=np.ones(m, bool),
+            weights=(5.0, 0.1, 50.0))
+        np.testing.assert_array_equal(one[0], x[n])
