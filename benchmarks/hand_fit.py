@@ -38,7 +38,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import condyle.io as cio  # noqa: E402
-from _bench import best_of  # noqa: E402
+from _bench import best_of, record  # noqa: E402
 from condyle.fit.hand import fit_hand  # noqa: E402
 from condyle.fit.hand_model import MarkerModel, digit_columns, digit_record  # noqa: E402
 from condyle.kernels.hand_markers import solve_digit  # noqa: E402
@@ -77,6 +77,8 @@ def cold_start(data, frames):
 
 def print_cold(data, frames):
     c = cold_start(data, frames)
+    record(f"first fit_hand of {frames} frames, empty numba cache", c["first"], "s CPU",
+           f"{c['second']:.2f} s compiled")
     print(f"cold start (empty numba cache, a new process): first fit_hand of {frames} frames "
           f"CPU {c['first']:.1f} s, the same fit again {c['second']:.2f} s: compiling "
           f"{c['first'] - c['second']:.1f} s; the process {c['process']:.1f} s in all "
