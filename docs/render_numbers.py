@@ -45,7 +45,7 @@ FILES = ("README.md", "docs/guides/fit-joint.rst", "docs/guides/fit-finger.rst",
 #: slow: a fifth of its default batch keeps the whole refresh near a quarter of an hour).
 BENCHMARKS = {
     "fk": [], "ik": [], "fit_planar": [], "fit_finger": [],
-    "hand_fk": ["--n", "200000", "--repeat", "3"], "hand_fit": [],
+    "hand_fk": ["--n", "200000", "--repeat", "3"], "hand_fit": ["--cold"],
     "io_read": ["--cpu"], "io_c3d": ["--cpu"],
 }
 #: Lists in results.json longer than this are dropped from the committed copy.
