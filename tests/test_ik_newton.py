@@ -102,6 +102,39 @@ def test_first_solve_by_blocks_equals_one_target_at_a_time(finger):
     np.testing.assert_array_equal(err_np > EXACT, err > EXACT)
 
 
+@pytest.mark.skipif(not kern.HAVE_NUMBA, reason="numba not installed")
+def test_retry_stages_compiled_equal_the_numpy_ones():
+    # The retries' eq. (10) roots and further starts, compiled per target or vectorised:
+    # the same starts (NaN where a root is missing or already tried).
+    finger = Finger.paper_elliptic()
+    geom, box = finger.geometry, finger.coupled_limits
+    ws = sample_workspace(finger, 3000, seed=8, coupled=True)
+    targets = ws.tips[engine.near_evolute(geom, ws.tips)]
+    tables = start_tables(geom, finger.alpha)
+    tried_nb, z_nb = engine.theta1_roots(geom, targets, kern.ROOT_TOL_START, numba=True)
+    tried_np, z_np = engine.theta1_roots(geom, targets, kern.ROOT_TOL_START, numba=False)
+    np.testing.assert_allclose(tried_nb, tried_np, atol=1e-12)
+    np.testing.assert_allclose(z_nb, z_np, atol=1e-9)
+    roots = engine.all_roots(geom, targets, True)
+    a = engine.starts_from(geom, targets, roots, tables, box, skip=tried_np, numba=True)
+    b = engine.starts_from(geom, targets, roots, tables, box, skip=tried_np, numba=False)
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(a, b, atol=1e-12)
+    assert a.shape == (len(targets), 2 * kern.MAX_ROOTS + 1, 3)
+    # the first stage's root is left out on the positive branch, kept on the negative
+    k = kern.MAX_ROOTS
+    same = np.abs(roots - tried_np[:, None]) < kern.SAME_ROOT
+    assert np.all(np.isnan(a[:, :k, 0][same])) and np.all(np.isfinite(a[:, k:2 * k, 0][same]))
+    np.testing.assert_allclose(a[:, -1, 1:], np.broadcast_to(box[1:].mean(axis=1), (len(a), 2)))
+
+
+def test_full_angles_couple_theta4():
+    theta3 = np.random.default_rng(4).uniform(-1.0, 1.0, (3 * 65536 + 5, 3))
+    theta = engine.full_angles(theta3, 1.5, workers=2)
+    np.testing.assert_array_equal(theta[:, :3], theta3)
+    np.testing.assert_array_equal(theta[:, 3], theta3[:, 2] / 1.5)
+
+
 @settings(max_examples=60)
 @given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.booleans())
 def test_property_in_limit_poses_are_solved(u1, u2, u3, elliptic):

@@ -24,9 +24,9 @@ from .._validation import (
     as_positive,
 )
 from ..finger import Finger
-from ..kernels import backend, chain, ellipse
+from ..kernels import backend, chain
 from ..kernels import ik as kern
-from ..kernels.backend import NUMPY
+from ..kernels import roots as root_kernels
 
 #: Default residual tolerance of ``converged``, mm (the solver itself goes to ~1e-11 mm).
 DEFAULT_TOL = 1e-6
@@ -38,7 +38,7 @@ RETRY_TOL = 1e-9
 #: enough that a point behind the palm or the back of the hand stays out of reach.
 EXTENDED_LIMITS = np.full((3, 2), [-0.5 * np.pi, 0.5 * np.pi])
 #: Roots of eq. (10) closer than this (rad) are the same root.
-SAME_ROOT = 1e-6
+SAME_ROOT = kern.SAME_ROOT
 #: Most roots of eq. (10) tried per target.
 MAX_ROOTS = kern.MAX_ROOTS
 #: With ``theta0``: the root scan of eq. (10) covers targets inside the Ad/Ab evolute
@@ -65,7 +65,6 @@ PICK_CHUNK = 8192
 #: is tens of ms of work, its starts and candidates a few MB.
 CANDIDATE_CHUNK = 8192
 _BACKENDS = ("auto", "numba", "numpy")
-_, _contact_frame, _contact_jet, _ = NUMPY.get(ellipse.build)
 
 
 # ---------------------------------------------------------------------- checks
@@ -175,16 +174,23 @@ def solve_lm(geom, alpha, targets, start, box, numba, max_iter=kern.LM_MAX_ITER_
                   workers, chunk)
 
 
-def theta1_roots(geom, targets, tol, workers=1):
+def theta1_roots(geom, targets, tol, workers=1, numba=False):
     """The root of eq. (10) on (-pi/2, pi/2) and the in-plane Z, for targets ``(..., 3)`` mm.
 
-    A batch ``(n, 3)`` is solved in chunks (numpy, on ``workers`` threads).
+    A batch ``(n, 3)`` is solved in chunks on ``workers`` threads (compiled with
+    ``numba``, numpy otherwise).
     """
     a, c = geom.abd_across, geom.abd_along
     if targets.ndim != 2:
         return kern.theta1_root_np(a, c, targets[..., 0], targets[..., 2], tol)
     n = targets.shape[0]
     t1, Z = np.empty(n), np.empty(n)
+    if numba and kern.HAVE_NUMBA:
+        targets = np.ascontiguousarray(targets)
+        by_rows(lambda start, stop: root_kernels.theta1_root_loop(a, c, targets, tol, t1, Z, start,
+                                                           stop),
+                n, workers, retry_chunk(n))
+        return t1, Z
 
     def part(start, stop):
         rows = targets[start:stop]
@@ -192,12 +198,6 @@ def theta1_roots(geom, targets, tol, workers=1):
 
     by_rows(part, n, workers, retry_chunk(n, NUMPY_SPLIT, NUMPY_CHUNK))
     return t1, Z
-
-
-def plane_z(geom, t1, fx, fz):
-    """The target's coordinate Z in the flexion plane for a given theta1 (any, not a root)."""
-    u, z, c, s = _contact_frame(geom.abd_across, geom.abd_along, t1)
-    return (fx - u) * s + (fz - z) * c
 
 
 def all_roots(geom, targets, numba=True, workers=1):
@@ -223,48 +223,56 @@ def all_roots(geom, targets, numba=True, workers=1):
                     axis=-1).reshape(-1, MAX_ROOTS)
 
 
-def starts_from(geom, targets, roots, tables, box, skip=None, workers=1):
+def starts_from(geom, targets, roots, tables, box, skip=None, workers=1, numba=False):
     """Starts ``(n, k, 3)``: each root with theta3 > 0, then < 0, then the box's middle.
 
     ``skip`` ``(n,)`` is a theta1 already tried with theta3 > 0 (the first
-    stage's root): that start is left out (NaN). In chunks (numpy, on
-    ``workers`` threads).
+    stage's root): that start is left out (NaN). Each start from a root is
+    :func:`condyle.kernels.ik` ``start_at_root``, in chunks on ``workers``
+    threads (compiled with ``numba``, numpy otherwise).
     """
-    n = targets.shape[0]
-    out = np.empty((n, 2 * roots.shape[1] + 1, 3))
+    n, k = roots.shape
+    out = np.empty((n, 2 * k + 1, 3))
+    skip = np.full(n, np.nan) if skip is None else np.ascontiguousarray(skip, dtype=float)
+    if numba and kern.HAVE_NUMBA:
+        targets, roots = np.ascontiguousarray(targets), np.ascontiguousarray(roots)
+        by_rows(lambda start, stop: kern.starts_loop(chain.pack(geom), targets, roots, skip,
+                                                     *tables, out, start, stop),
+                n, workers, retry_chunk(n))
+    else:
+        def part(start, stop):
+            rows = slice(start, stop)
+            fx, fy, fz = targets[rows].T
+            for half, branch in enumerate((1.0, -1.0)):
+                for j in range(k):
+                    out[rows, half * k + j] = np.stack(kern.start_at_root_np(
+                        geom, fx, fy, fz, roots[rows, j], branch, skip[rows], *tables),
+                        axis=-1)
 
-    def part(start, stop):
-        rows = slice(start, stop)
-        out[rows] = _starts(geom, targets[rows], roots[rows], tables, box,
-                            None if skip is None else skip[rows])
-
-    by_rows(part, n, workers, retry_chunk(n, NUMPY_SPLIT, NUMPY_CHUNK))
+        by_rows(part, n, workers, retry_chunk(n, NUMPY_SPLIT, NUMPY_CHUNK))
+    # The box's middle, theta1 at the first root (clipped into the box) where there is one.
+    first = roots[:, 0]
+    out[:, 2 * k] = box.mean(axis=1)
+    out[:, 2 * k, 0] = np.where(np.isfinite(first), np.clip(first, box[0, 0], box[0, 1]),
+                                out[:, 2 * k, 0])
     return out
 
 
-def _starts(geom, targets, roots, tables, box, skip):
-    # starts_from on one chunk.
-    n = targets.shape[0]
-    planes = []
-    for j in range(roots.shape[1]):
-        ok = np.isfinite(roots[:, j])
-        t1 = np.where(ok, roots[:, j], 0.0)
-        planes.append((t1, ok, plane_z(geom, t1, targets[:, 0], targets[:, 2])))
-    starts = []
-    for branch in (1.0, -1.0):
-        for t1, ok, Z in planes:
-            t2, t3 = kern.seed_np(geom, targets[:, 1], Z, branch, *tables)
-            start = np.stack([t1, t2, t3], axis=-1)
-            bad = ~ok
-            if skip is not None and branch > 0:
-                bad |= np.abs(t1 - skip) < SAME_ROOT
-            start[bad] = np.nan
-            starts.append(start)
-    mid = np.broadcast_to(box.mean(axis=1), (n, 3)).copy()
-    first = roots[:, 0]
-    mid[:, 0] = np.where(np.isfinite(first), np.clip(first, box[0, 0], box[0, 1]), mid[:, 0])
-    starts.append(mid)
-    return np.stack(starts, axis=1)
+def full_angles(theta3, alpha, workers=1):
+    """The four angles ``(n, 4)`` rad from the coupled three ``(n, 3)``: theta4 = theta3 / alpha.
+
+    In chunks on ``workers`` threads (a copy of a million rows is some 5 ms: on the
+    calling thread alone it was a third of a two-thread solve's serial part).
+    """
+    n = theta3.shape[0]
+    theta = np.empty((n, 4))
+
+    def part(start, stop):
+        theta[start:stop, :3] = theta3[start:stop]
+        np.divide(theta3[start:stop, 2], alpha, out=theta[start:stop, 3])
+
+    by_rows(part, n, workers, backend.CHUNK)
+    return theta
 
 
 def at_bound(iters, err, max_iter, workers=1):
@@ -475,7 +483,7 @@ def candidates(geom, alpha, targets, first, first_err, guess, box, tables, numba
 
 def _candidates(geom, alpha, targets, guess, box, tables, numba):
     # candidates on one chunk: the further starts' solutions, iterations and roots.
-    tried, _ = theta1_roots(geom, targets, kern.ROOT_TOL_START)
+    tried, _ = theta1_roots(geom, targets, kern.ROOT_TOL_START, numba=numba)
     # Outside the Ad/Ab ellipse's evolute eq. (10) has one root on (-pi/2, pi/2), the
     # first stage's: the root scan (the costly part) is only for the targets near or inside.
     roots = np.full((targets.shape[0], MAX_ROOTS), np.nan)
@@ -484,6 +492,7 @@ def _candidates(geom, alpha, targets, guess, box, tables, numba):
     if np.any(near):
         roots[near] = all_roots(geom, targets[near], numba)
     starts = np.concatenate([guess[:, None],
-                             starts_from(geom, targets, roots, tables, box, skip=tried)],
+                             starts_from(geom, targets, roots, tables, box, skip=tried,
+                                         numba=numba)],
                             axis=1)
     return (*run_starts(geom, alpha, targets, starts, box, numba), roots)

@@ -177,11 +177,10 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
         theta0 = engine.as_theta0(theta0, batch).reshape(-1, 4)
     tables = start_tables(geom, alpha)
 
-    theta3 = np.zeros((n, 3))
-    err = np.zeros(n)
-    iters = np.zeros(n, dtype=np.int64)
     reachable = np.ones(n, dtype=bool)
-    stopped = np.zeros(n, dtype=bool)
+    # (no targets: empty results; otherwise the first stage makes them)
+    theta3, err = np.zeros((0, 3)), np.zeros(0)
+    iters, stopped = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
     if n:
         theta3, err, iters = engine.first_solve(geom, alpha, flat, box, tables, numba, workers)
         stopped = engine.at_bound(iters, err, kern.LM_MAX_ITER, workers)
@@ -191,9 +190,9 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
             sub = flat[todo]
             if todo.size:
                 roots = engine.all_roots(geom, sub, numba, workers)
-                tried, _ = engine.theta1_roots(geom, sub, kern.ROOT_TOL_START, workers)
+                tried, _ = engine.theta1_roots(geom, sub, kern.ROOT_TOL_START, workers, numba)
                 starts = engine.starts_from(geom, sub, roots, tables, box, skip=tried,
-                                            workers=workers)
+                                            workers=workers, numba=numba)
                 th, e, it, bounded = engine.multi_start(geom, alpha, sub, starts, box, tol,
                                                         numba, workers)
                 iters[todo] += it
@@ -219,12 +218,12 @@ def solve_newton(finger, targets, *, theta0=None, alpha=None, limits=None, tol=D
             # Reachable at all? The same starts with the limits widened.
             idx = todo[still]
             wide = engine.starts_from(geom, sub[still], roots[still], tables, EXTENDED_LIMITS,
-                                      workers=workers)
+                                      workers=workers, numba=numba)
             _, e2, it2, _ = engine.multi_start(geom, alpha, sub[still], wide, EXTENDED_LIMITS,
                                               tol, numba, workers)
             iters[idx] += it2
             reachable[idx] = e2 <= tol
-    theta = np.concatenate([theta3, theta3[:, 2:3] / alpha], axis=1).reshape(*batch, 4)
+    theta = engine.full_angles(theta3, alpha, workers).reshape(*batch, 4)
     return IKResult.build(finger, theta, targets, limits=finger.limits, method="newton", tol=tol,
                           iterations=iters.reshape(batch), reachable=reachable.reshape(batch),
                           stopped=stopped.reshape(batch), workers=workers)

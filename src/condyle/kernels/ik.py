@@ -45,6 +45,8 @@ SEED_MIN_FLEXION = 0.001
 #: (near-singular poses, such as an almost straight finger, converge only linearly).
 LM_MAX_ITER = 50
 LM_MAX_ITER_RETRY = 200
+#: Roots of eq. (10) closer than this (rad) are the same root.
+SAME_ROOT = 1e-6
 #: Fingertip error (mm) at which a target is solved; far below any reported tolerance.
 STOP_TOL = 1e-11
 #: The bounded solve's rules (:class:`condyle.kernels.lm.Rules`): a step shorter than
@@ -202,7 +204,32 @@ def build(b):
     return root_in, theta1_root, seed, solve, first_start, all_roots
 
 
+def build_starts(b):
+    """A further start from a root of eq. (10) on back end ``b``: ``start_at_root``."""
+    jit, where, not_ = b.jit, b.where, b.not_
+    contact_frame = b.get(ellipse.build)[1]
+    seed = b.get(build_seed)
+
+    @jit
+    def start_at_root(g, fx, fy, fz, t1, branch, skip, tab, tabp, corr, corrp):
+        # The start (theta1, theta2, theta3) from the root t1 on the branch of theta3's
+        # sign: the target's in-plane Z for that theta1, then the tabulated start. NaN
+        # where there is no root (t1 NaN), or where the root is ``skip`` (already tried)
+        # on the positive branch (skip NaN: none).
+        ok = t1 == t1
+        t = where(ok, t1, 0.0)
+        u, z, c, s = contact_frame(g.abd_across, g.abd_along, t)
+        Z = (fx - u) * s + (fz - z) * c
+        t2, t3 = seed(g, fy, Z, branch, tab, tabp, corr, corrp)
+        bad = not_(ok) | ((branch > 0.0) & (np.abs(t - skip) < SAME_ROOT))
+        nan = 0.0 * t + np.nan
+        return where(bad, nan, t), where(bad, nan, t2), where(bad, nan, t3)
+
+    return start_at_root
+
+
 _, _, seed_np, _solve_np, _first_start_np, _ = NUMPY.get(build)
+start_at_root_np = NUMPY.get(build_starts)
 
 
 def _work_np(n):
@@ -305,6 +332,24 @@ if HAVE_NUMBA:
                 _, it = _solve_primed_nb((g, alpha), target, x, r, J, rn, A, step, trial, rules,
                                          lo, hi)
                 _store(theta, err, iters, i, x, r, it)
+
+    _start_at_root_nb = _NB.get(build_starts)
+
+    @entry
+    def starts_loop(ga, targets, roots, skip, tab, tabp, corr, corrp, out, first,
+                    last):  # pragma: no cover - compiled
+        # start_at_root for every root (NaN: none) with theta3 > 0, then < 0, into
+        # out[i, :2 * roots.shape[1]].
+        g = unpack(ga)
+        k = roots.shape[1]
+        for i in range(first, last):
+            fx, fy, fz = targets[i, 0], targets[i, 1], targets[i, 2]
+            for half in range(2):
+                branch = 1.0 - 2.0 * half
+                for j in range(k):
+                    out[i, half * k + j, 0], out[i, half * k + j, 1], out[i, half * k + j, 2] = (
+                        _start_at_root_nb(g, fx, fy, fz, roots[i, j], branch, skip[i], tab,
+                                          tabp, corr, corrp))
 
     @entry
     def lm_loop(ga, alpha, targets, start, box, rules, theta, err, iters, first,

@@ -212,7 +212,8 @@ _NB = compiled()
 HAVE_NUMBA = _NB is not None
 
 if HAVE_NUMBA:
-    _root_start_nb, _root_step_nb, _root_iterate_nb, _, _, _all_roots_nb = _NB.get(build_roots)
+    (_root_start_nb, _root_step_nb, _root_iterate_nb, _, _theta1_root_nb,
+     _all_roots_nb) = _NB.get(build_roots)
 
     @_NB.jit
     def block_state():  # pragma: no cover - compiled
@@ -247,6 +248,11 @@ if HAVE_NUMBA:
         state = _root_iterate_nb(a, c, fx[j], fz[j], (t[j], lo[j], hi[j], act[j], Z[j]),
                                  sgn[j], ROOT_TOL_START, ROOT_BLOCK_STEPS)
         return state[0], state[4]
+
+    @entry
+    def theta1_root_loop(a, c, targets, tol, t1, Z, first, last):  # pragma: no cover - compiled
+        for i in range(first, last):
+            t1[i], Z[i] = _theta1_root_nb(a, c, targets[i, 0], targets[i, 2], tol)
 
     @entry
     def all_roots_loop(a, c, targets, roots, first, last):  # pragma: no cover - compiled
