@@ -25,8 +25,8 @@ def timed(func):
 
     ``time.process_time`` counts the CPU time of all the process's threads (what
     ``os.times()`` reports, but in nanoseconds rather than its 10 ms ticks);
-    ``time.thread_time`` that of the calling thread, which in a threaded run is the
-    work that was not shared out.
+    ``time.thread_time`` that of the calling thread, which in a threaded run is its
+    share of the chunks and the work that was not shared out.
     """
     w0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
     out = func()
@@ -44,8 +44,9 @@ def paired_speedup(one, two, repeat, threads=2):
     (``cpu2 / wall2``: the cores the threaded run got). From each side's run of
     least CPU time: ``overhead`` (threaded over one-thread CPU: what the threads
     cost beyond the work) and ``bound``, the speedup the CPU times allow if each
-    thread had a core of its own, ``cpu1 / (main2 + (cpu2 - main2) / threads)``
-    (the calling thread's own CPU time is the serial part). A wall ratio below
+    thread had a core of its own, ``cpu1 / (serial + (cpu2 - serial) / threads)``,
+    where the serial part is what the calling thread spent beyond the other
+    threads' average (it takes chunks too). A wall ratio below
     ``bound`` is the machine's other load; ``bound`` itself below the goal is a
     shortfall of the code.
     """
@@ -64,7 +65,10 @@ def paired_speedup(one, two, repeat, threads=2):
     # caches), less than wall time.
     least1 = min(t[1] for t in runs1)
     _, least2, least_main2, _ = min(runs2, key=lambda t: t[1])
-    bound = least1 / (least_main2 + max(least2 - least_main2, 0.0) / threads)
+    # The calling thread takes a share of the chunks beside the serial part: what it spent
+    # beyond the other threads' average share is the serial part.
+    serial = max(least_main2 - (least2 - least_main2) / max(threads - 1, 1), 0.0)
+    bound = least1 / (serial + max(least2 - serial, 0.0) / threads)
     return {"best": wall1 / wall2, "median": ratios[len(ratios) // 2], "wall1": wall1,
             "cpu1": cpu1, "wall2": wall2, "cpu2": cpu2, "main2": main2, "cores": cpu2 / wall2,
             "overhead": least2 / least1, "bound": bound}

@@ -62,7 +62,8 @@ def test_run_chunks_shares_the_chunks_between_threads_of_one_kept_pool():
 
     backend.run_chunks(meet, 2 * 64, 2, chunk=64)
     first = set(names)
-    assert len(first) == 2 and threading.current_thread().name not in first
+    # the calling thread is one of the two, the other a thread of the pool
+    assert len(first) == 2 and threading.current_thread().name in first
     names.clear()
     backend.run_chunks(meet, 2 * 64, 2, chunk=64)
     assert set(names) == first  # the same threads: no start-up per call

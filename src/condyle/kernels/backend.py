@@ -241,7 +241,8 @@ def run_chunks(func, n, workers=1, chunk=CHUNK):
     """Call ``func(start, stop)`` over ``[0, n)`` in chunks, on up to ``workers`` threads.
 
     ``func`` writes its chunk's results into preallocated outputs; it must
-    release the GIL (the compiled loops do) for the threads to help. Batches
+    release the GIL (the compiled loops do) for the threads to help; the
+    calling thread is one of the ``workers``. Batches
     of fewer than :data:`PARALLEL_MIN_CHUNKS` chunks, and batches started on
     one of the pool's threads, run on the calling thread. Each thread takes
     the next chunk when it is done with one; the first error is raised once
@@ -274,8 +275,17 @@ def run_chunks(func, n, workers=1, chunk=CHUNK):
         finally:
             _IN_POOL.active = False
 
+    # The calling thread takes chunks too, beside workers - 1 of the pool's: one thread
+    # fewer to wake and wait for (on 1e6 poses of the forward kinematics, 4 ms on two
+    # threads, that hand-off was 5 % of the wall time).
     pool = _pool(workers)
-    futures = [pool.submit(drain) for _ in range(min(workers, len(bounds)))]
+    futures = [pool.submit(drain) for _ in range(min(workers, len(bounds)) - 1)]
+    try:
+        drain()
+    except BaseException:  # its chunk failed, or Ctrl-C: the others stop at their next chunk
+        failed.set()
+        wait(futures)
+        raise
     try:
         wait(futures)
     except BaseException:  # Ctrl-C while waiting: the threads stop at their next chunk
