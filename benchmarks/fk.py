@@ -175,7 +175,9 @@ def main():
     for name, rate, ratio, diff, par in goals:
         record(f"FK, {name}, one core", rate / 1e6, "M poses/s",
                f"{ratio:.0f}x the batched 4x4-matrix numpy chain; max difference {diff:.1e} mm")
-        record(f"FK, {name}, workers=2", par["best"], "x workers=1", "wall time, 1e6 poses")
+        record(f"FK, {name}, workers=2", par["best"], "x workers=1",
+               f"wall time, shortest of each; median pair {par['median']:.2f}x, CPU-time "
+               f"bound {par['bound']:.2f}x")
         print(f"  {name}: {rate / 1e6:.1f} M poses/s (>= {GOAL_RATE / 1e6:.0f} M: "
               f"{'met' if rate >= GOAL_RATE else 'NOT met'}), {ratio:.0f}x baseline (>= "
               f"{GOAL_RATIO:.0f}x: {'met' if ratio >= GOAL_RATIO else 'NOT met'}), max error "

@@ -180,7 +180,8 @@ def main():
             f"{len(big):,} targets, wall time, {par['best']:.2f}x workers=1")
         speedups.append(speedup_line(f"newton [{label}] workers=2 against workers=1", par))
         record(f"IK newton, {label}, workers=2", par["best"], "x workers=1",
-               f"wall time, {len(big):,} targets; CPU-time bound {par['bound']:.2f}x")
+               f"wall time, shortest of each; median pair {par['median']:.2f}x, CPU-time "
+               f"bound {par['bound']:.2f}x")
         if label != "paper":
             continue
         cloud = PointCloud.build(finger, 8000, seed=args.seed + 1)  # not the targets
