@@ -34,7 +34,6 @@ from .roots import (  # noqa: F401
     ROOT_TOL_START,
     all_roots_np,
     build_roots,
-    root_in_np,
     theta1_root_np,
 )
 

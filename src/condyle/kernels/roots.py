@@ -205,8 +205,7 @@ def build_roots(b):
     return RootKernels(root_start, root_step, root_iterate, root_in, theta1_root, all_roots)
 
 
-root_in_np, theta1_root_np, all_roots_np = (
-    NUMPY.get(build_roots)[k] for k in (3, 4, 5))
+theta1_root_np, all_roots_np = NUMPY.get(build_roots)[4:]
 
 _NB = compiled()
 HAVE_NUMBA = _NB is not None
