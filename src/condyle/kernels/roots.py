@@ -55,9 +55,10 @@ class RootKernels(NamedTuple):
     all_roots: object
 
 
-def build_roots(b):
-    """Eq. (10)'s roots on back end ``b``, a :class:`RootKernels`."""
-    jit, where, any_, not_, clip = b.jit, b.where, b.any_, b.not_, b.clip
+def build_root(b):
+    """The root of eq. (10) from a start on back end ``b``: ``(root_start, root_step,
+    root_iterate, root_in, theta1_root)``."""
+    jit, where, any_, clip = b.jit, b.where, b.any_, b.clip
     _, _, contact_jet, _ = b.get(ellipse.build)
     sincos, atan2 = b.get(ellipse.build_trig)
 
@@ -136,6 +137,17 @@ def build_roots(b):
         t, sgn = root_start(a, c, fx, fz)
         return root_in(a, c, fx, fz, t, 0.0 * t - HALF_PI, 0.0 * t + HALF_PI, sgn, tol)
 
+    return root_start, root_step, root_iterate, root_in, theta1_root
+
+
+def build_roots(b):
+    """Eq. (10)'s roots on back end ``b``, a :class:`RootKernels`: :func:`build_root`'s and
+    ``all_roots``, every root by a scan of g's slope."""
+    jit, where, any_, not_ = b.jit, b.where, b.any_, b.not_
+    _, _, contact_jet, _ = b.get(ellipse.build)
+    one = b.get(build_root)
+    root_in = one[3]
+
     @jit
     def g_slope(a, c, fx, fz, t):
         # Eq. (10)'s g(theta1) and its slope (see theta1_root).
@@ -202,7 +214,7 @@ def build_roots(b):
             s_prev = s
         return r0, r1, r2
 
-    return RootKernels(root_start, root_step, root_iterate, root_in, theta1_root, all_roots)
+    return RootKernels(*one, all_roots)
 
 
 theta1_root_np, all_roots_np = NUMPY.get(build_roots)[4:]
