@@ -243,6 +243,27 @@ def test_ctrl_c_ends_even_a_main_thread_that_never_returns(tmp_path):
     assert list(tmp_path.iterdir()) == []  # the temporary was removed
 
 
+def test_ctrl_c_inside_a_compilers_callback_is_delivered_again_outside_it():
+    # ctypes would print a KeyboardInterrupt raised in llvmlite's callbacks (numba compiling a
+    # kernel) with its traceback and swallow it: the guard's handler raises none there, and
+    # leaves the signal to its watcher to deliver again.
+    from types import SimpleNamespace
+
+    from condyle.cli import _interrupt
+
+    def frame(filename):
+        return SimpleNamespace(f_code=SimpleNamespace(co_filename=filename))
+
+    callback = frame(os.path.join("site-packages", "llvmlite", "binding", "executionengine.py"))
+    assert _interrupt._raise_interrupt(signal.SIGINT, callback) is None
+    assert _interrupt._DEFERRED.is_set()  # for the watcher to deliver again
+    _interrupt._DEFERRED.clear()
+    with pytest.raises(KeyboardInterrupt):
+        _interrupt._raise_interrupt(signal.SIGINT, frame(os.path.join("condyle", "cli", "x.py")))
+    with pytest.raises(KeyboardInterrupt):
+        _interrupt._raise_interrupt(signal.SIGINT, None)
+
+
 @pytest.mark.parametrize("entry", list(ENTRY_POINTS))
 @pytest.mark.parametrize("after", [0.15, 0.3, 0.45])  # past the interpreter's start (~0.03 s)
 def test_ctrl_c_during_start_up_prints_no_traceback(after, entry, tmp_path):

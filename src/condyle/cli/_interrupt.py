@@ -19,12 +19,14 @@ the ordinary ``KeyboardInterrupt`` path (the line, status 130 returned).
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import os
 import signal
 import socket
 import sys
 import threading
+import time
 
 from ..tables import PENDING
 
@@ -34,10 +36,14 @@ __all__ = ["INTERRUPTED", "INTERRUPT_GRACE", "interrupt_guard", "own_process", "
 INTERRUPT_GRACE = 0.5
 #: The exit status of an interrupted command (128 + SIGINT).
 INTERRUPTED = 130
+#: Seconds between the watcher's deliveries of a Ctrl-C the handler had to defer.
+REDELIVER = 0.02
 #: The modules ``python -m`` runs as condyle's command line.
 MAIN_MODULES = ("condyle.__main__", "condyle.cli.__main__")
 # Set by own_process(): the console script's entry point.
 _OWNED = False
+# Set by the handler when it could not raise (inside a ctypes callback).
+_DEFERRED = threading.Event()
 
 
 def own_process():
@@ -53,6 +59,22 @@ def owns_process():
     return _OWNED or getattr(spec, "name", None) in MAIN_MODULES
 
 
+def _raise_interrupt(signum, frame):
+    # SIGINT's handler within the guard: KeyboardInterrupt, as Python's own, except inside
+    # a callback that C code calls through ctypes (llvmlite's, while numba compiles or
+    # loads a kernel), where ctypes would print the exception with its traceback and
+    # swallow it: there the watcher delivers the signal again a moment later.
+    if frame is not None and _in_callback(frame):
+        _DEFERRED.set()
+        return
+    raise KeyboardInterrupt
+
+
+def _in_callback(frame):
+    # The code the signal interrupted is llvmlite's ctypes bindings (its callbacks).
+    return f"llvmlite{os.sep}binding" in frame.f_code.co_filename
+
+
 def _watch(sock, done, say):
     while not done.is_set():
         try:
@@ -63,7 +85,12 @@ def _watch(sock, done, say):
             return
         if signal.SIGINT not in data:
             continue
-        if done.wait(INTERRUPT_GRACE):
+        deadline = time.monotonic() + INTERRUPT_GRACE
+        while not done.wait(REDELIVER) and time.monotonic() < deadline:
+            if _DEFERRED.is_set():  # the handler ran inside a callback: once more, outside
+                _DEFERRED.clear()
+                _thread.interrupt_main(signal.SIGINT)
+        if done.is_set():
             return
         for tmp in list(PENDING):
             with contextlib.suppress(OSError):
@@ -98,10 +125,16 @@ def interrupt_guard(say, *, hard_exit=None):
     done = threading.Event()
     watcher = threading.Thread(target=_watch, args=(reader, done, say), daemon=True)
     watcher.start()
+    # Python's own handler is replaced by one that knows ctypes' callbacks; a handler the
+    # program set itself is its own business.
+    handler = signal.getsignal(signal.SIGINT)
+    if handler is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _raise_interrupt)
     try:
         yield
     finally:
         done.set()
+        signal.signal(signal.SIGINT, handler)
         signal.set_wakeup_fd(previous)
         writer.close()  # wakes the watcher, which then returns
         watcher.join(timeout=1.0)
