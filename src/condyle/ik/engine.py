@@ -37,8 +37,6 @@ RETRY_TOL = 1e-9
 #: of eq. (10) that points the finger forward). Wider than any joint's range, narrow
 #: enough that a point behind the palm or the back of the hand stays out of reach.
 EXTENDED_LIMITS = np.full((3, 2), [-0.5 * np.pi, 0.5 * np.pi])
-#: Roots of eq. (10) closer than this (rad) are the same root.
-SAME_ROOT = kern.SAME_ROOT
 #: Most roots of eq. (10) tried per target.
 MAX_ROOTS = kern.MAX_ROOTS
 #: With ``theta0``: the root scan of eq. (10) covers targets inside the Ad/Ab evolute

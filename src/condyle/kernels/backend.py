@@ -42,6 +42,7 @@ __all__ = [
     "NUMPY",
     "SOURCE_HASH",
     "Backend",
+    "called",
     "compiled",
     "default_workers",
     "entry",
@@ -128,7 +129,7 @@ NUMPY = Backend("numpy", _identity, np.where, np.any, np.logical_not, np.clip)
 
 @functools.cache
 def _numba_parts():
-    """numba, imported now, and the pieces built on it: ``(Backend, entry decorator)``."""
+    """numba, imported now, and the pieces built on it: ``(Backend, entry, called)``."""
     import numba
     from numba.core import caching
 
@@ -172,7 +173,8 @@ def _numba_parts():
         dispatcher._cache = HashedCache(dispatcher.py_func)
         return dispatcher
 
-    return Backend("numba", inline, where_nb, same_nb, not_nb, clip_nb), entry
+    called = numba.njit(inline="never", fastmath=FASTMATH, error_model="numpy", nogil=True)
+    return Backend("numba", inline, where_nb, same_nb, not_nb, clip_nb), entry, called
 
 
 def compiled():
@@ -187,6 +189,17 @@ def entry(func):
     back end runs instead).
     """
     return _numba_parts()[1](func) if HAVE_NUMBA else func
+
+
+def called(func):
+    """Compile ``func`` as a called function (not inlined), with the kernels' flags.
+
+    numba inlines an ``inline="always"`` function by compiling it afresh at every
+    call site, recursively; a big function called from several places (a residual
+    with a whole chain walk in it) is cheaper to compile once and call. Without
+    numba, ``func`` itself.
+    """
+    return _numba_parts()[2](func) if HAVE_NUMBA else func
 
 
 def default_workers():

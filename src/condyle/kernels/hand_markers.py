@@ -51,8 +51,6 @@ _FINGER_MOVES = (1, 3, 5, 7)
 _NB = compiled()
 
 if _NB is not None:
-    import numba
-
     from .lm import make_solver
 
     _thumb_walk = _NB.get(spatial.build)[0]
@@ -68,8 +66,7 @@ if _NB is not None:
     # per process and shared by the loops that use it (~3 s a solve); the warm solve is
     # as fast (a call costs nanoseconds against a residual's microsecond):
     # ``benchmarks/hand_fit.py --cold``.
-    called = numba.njit(inline="never", fastmath=backend.FASTMATH, error_model="numpy",
-                        nogil=True)
+    called = backend.called
 
     @jit
     def _planar(g, mcp, pip, dip, f):  # pragma: no cover - compiled
