@@ -114,10 +114,12 @@ def _landmarks_chunk(theta, spec):
 
 
 def _ik_chunk(targets, spec, method, options):
-    from . import ik  # lazy: ik loads numba's compiled kernels, scipy, only when this runs
+    # A finger's chunk: condyle.ik.solve of a finger is its method dispatch, solve_finger.
+    # lazy: ik loads numba's compiled kernels, scipy, only when this runs
+    from .ik.methods import solve_finger
 
     shape = targets.shape[:-1]
-    res = ik.solve(_finger(spec), targets.reshape(-1, 3), method=method, **dict(options))
+    res = solve_finger(_finger(spec), targets.reshape(-1, 3), method=method, **dict(options))
     packed = np.column_stack([res.theta, res.tip, res.residual, res.converged])
     return packed.reshape(*shape, _IK_COLUMNS)
 
@@ -249,12 +251,19 @@ def warm_up():
     """Import what condyle's tasks use and compile (or load) its kernels; return seconds.
 
     Imports the fits, tracking and readers, and runs :meth:`Finger.fk`,
-    :meth:`Finger.landmarks` and :func:`condyle.ik.solve` once on a batch
-    large enough for the compiled paths, with a circular and an elliptic
-    finger. Idempotent: a second call compiles nothing.
+    :meth:`Finger.landmarks` and :func:`condyle.ik.solve` (a finger's:
+    :func:`condyle.ik.methods.solve_finger`) once on a batch large enough for
+    the compiled paths, with a circular and an elliptic finger. Idempotent: a
+    second call compiles nothing.
     """
+    # The fits' modules the package condyle.fit loads (crossval, finger, planar, plane,
+    # register: importing one runs the package), the tracking, the readers; imported once,
+    # here, not in a task.
     # lazy: fit, ik, io, track load numba's compiled kernels, scipy, only when this runs
-    from . import fit, ik, io, track  # noqa: F401  (imported once, here, not in a task)
+    from . import io, track  # noqa: F401
+    from .fit import crossval, planar, plane, register  # noqa: F401
+    from .fit import finger as finger_fit  # noqa: F401
+    from .ik.methods import solve_finger
 
     _CompileCounter.install()
     start = time.perf_counter()
@@ -268,8 +277,8 @@ def warm_up():
         finger.jacobian(theta)
         # Compiled by name: a small first "auto" solve would run on numpy and leave the
         # compiled IK for the first task (and its results to another back end).
-        ik.solve(finger, np.vstack([tips, _OUT_OF_REACH]),
-                 backend="numba" if HAVE_NUMBA else "numpy")
+        solve_finger(finger, np.vstack([tips, _OUT_OF_REACH]),
+                     backend="numba" if HAVE_NUMBA else "numpy")
     return time.perf_counter() - start
 
 

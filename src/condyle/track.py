@@ -300,14 +300,27 @@ def _mapped(seg, n_total, first, mapping):
 
 def _solve(finger, targets, method, continuous, ik_options):
     """The IK of the path; where no pose within the limits reaches a target, the one beyond."""
+    # The tracking chooses between the methods itself (a path, or each frame apart), and
+    # calls them, as condyle.ik.methods.solve_finger does: it stands beside that dispatch.
     # lazy: ik loads numba's compiled kernels, scipy, only when this runs
-    from .ik.methods import solve_finger
+    from .ik.arguments import check_method
+    from .ik.newton import solve_newton
     from .ik.path import solve_path
+    from .ik.pcl import solve_pcl
+
+    check_method(method)
+    if method == "optimize":
+        # lazy: optimize loads scipy, only when used
+        from .ik.optimize import solve_optimize
+
+        per_frame = solve_optimize
+    else:
+        per_frame = solve_pcl if method == "pcl" else solve_newton
 
     def solve(**extra):
         if method == "newton" and continuous:
             return solve_path(finger, targets, **ik_options, **extra)
-        return solve_finger(finger, targets, method, **ik_options, **extra)
+        return per_frame(finger, targets, **ik_options, **extra)
 
     res = solve()
     if method == "newton" and "respect_limits" not in ik_options and not res.success:

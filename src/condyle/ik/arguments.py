@@ -4,7 +4,9 @@ overrides), the targets and a known pose.
 The engine (:mod:`condyle.ik.engine`), like the kernels, works on a finger's
 :class:`~condyle.geometry.Geometry` and arrays; the methods (``newton``, ``pcl``,
 ``path``, ``optimize``) take a :class:`~condyle.Finger` and their targets, and check
-them here, once.
+them here, once, and the method a caller names (:func:`check_method`): the finger's
+dispatch (:func:`condyle.ik.methods.solve_finger`) and the tracking, which calls the
+methods itself, refuse the same names the same way.
 """
 
 from __future__ import annotations
@@ -16,7 +18,28 @@ from ..errors import CondyleError
 from ..finger import Finger
 from ..kernels import backend
 
-__all__ = ["as_theta0", "check_targets", "resolve_finger"]
+__all__ = ["METHODS", "as_theta0", "check_method", "check_targets", "resolve_finger"]
+
+#: The methods of :func:`condyle.ik.solve` (a finger's).
+METHODS = ("newton", "pcl", "optimize")
+
+
+def check_method(method):
+    """``method``, one of :data:`METHODS`.
+
+    Raises
+    ------
+    CondyleError
+        ``method`` is not one of them.
+
+    Examples
+    --------
+    >>> check_method("pcl")
+    'pcl'
+    """
+    if method not in METHODS:
+        raise CondyleError(f"Expected `method` to be one of {METHODS}, got {method!r}.")
+    return method
 
 
 def resolve_finger(finger, alpha, limits):

@@ -3,14 +3,16 @@
 :func:`solve_finger` is :func:`condyle.ik.solve` for a :class:`~condyle.Finger`; the
 method modules (:mod:`~condyle.ik.newton`, :mod:`~condyle.ik.pcl`,
 :mod:`~condyle.ik.optimize`) are the policies it chooses between. A module that only
-solves fingers (the tracking) imports it from here, beneath the hand's IK.
+solves fingers (the IK experiment, the report's IK sections) imports it from here,
+beneath the hand's IK. The names of the methods and their check are
+:mod:`condyle.ik.arguments`' (:data:`METHODS`, re-exported here).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from ..errors import CondyleError
+from .arguments import METHODS, check_method
 from .newton import solve_newton
 from .pcl import solve_pcl
 
@@ -20,9 +22,6 @@ if TYPE_CHECKING:
     from ._result import IKResult
 
 __all__ = ["METHODS", "solve_finger"]
-
-#: The methods of :func:`condyle.ik.solve` (a finger's).
-METHODS = ("newton", "pcl", "optimize")
 
 
 def solve_finger(finger: Finger, targets: ArrayLike, method: str = "newton",
@@ -50,12 +49,11 @@ def solve_finger(finger: Finger, targets: ArrayLike, method: str = "newton",
     >>> np.round(np.degrees(res.theta), 9)
     array([10., 20., 35.,  5.])
     """
+    check_method(method)
     if method == "newton":
         return solve_newton(finger, targets, **options)
     if method == "pcl":
         return solve_pcl(finger, targets, **options)
-    if method == "optimize":
-        from .optimize import solve_optimize  # lazy: optimize loads scipy, only when used
+    from .optimize import solve_optimize  # lazy: optimize loads scipy, only when used
 
-        return solve_optimize(finger, targets, **options)
-    raise CondyleError(f"Expected `method` to be one of {METHODS}, got {method!r}.")
+    return solve_optimize(finger, targets, **options)
