@@ -185,11 +185,11 @@ def test_a_job_past_its_timeout_is_ended_on_the_cluster(tmp_path, monkeypatch):
     import time
 
     distributed = require("distributed")
-    from condyle.batch import schedule as schedule_module
+    from condyle.batch import runner as runner_module
     from condyle.dask import ClusterExecutor
     from helpers import sleepy
 
-    monkeypatch.setattr(schedule_module, "execute", sleepy.execute)
+    monkeypatch.setattr(runner_module, "execute", sleepy.execute)
     path = sleepy.hanging_study(tmp_path, timeout="3s", names=("hang", "a", "b"))
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=":0") as cluster, \

@@ -11,7 +11,7 @@ import pytest
 
 from condyle import CondyleError
 from condyle.batch import SerialExecutor, WorkerPool, load_study, run
-from condyle.batch import schedule as schedule_module
+from condyle.batch import runner as runner_module
 from condyle.batch.study import DEFAULT_TIMEOUT_S, parse_timeout
 from condyle.cli import main
 from condyle.dask import warm_up
@@ -23,8 +23,9 @@ BUDGET_S = 10.0
 
 @pytest.fixture
 def stand_in(monkeypatch):
-    """Jobs run by :func:`helpers.sleepy.execute` (``hang*`` recordings hang)."""
-    monkeypatch.setattr(schedule_module, "execute", sleepy.execute)
+    """Jobs run by :func:`helpers.sleepy.execute` (``hang*`` recordings hang), which the
+    runner gives the scheduler for :func:`condyle.batch.jobs.execute`."""
+    monkeypatch.setattr(runner_module, "execute", sleepy.execute)
     sleepy.RELEASE.clear()
     yield
     sleepy.RELEASE.set()  # a thread pool's hanging jobs end with the test
@@ -126,7 +127,7 @@ def test_a_queued_job_does_not_time_out_while_it_waits(tmp_path, monkeypatch):
         time.sleep(0.3)
         return sleepy.execute(kind, path, options, upstream)
 
-    monkeypatch.setattr(schedule_module, "execute", slow)
+    monkeypatch.setattr(runner_module, "execute", slow)
 
     class Queued(cf.ThreadPoolExecutor):
         """Futures that say they run from submission (a Dask cluster's, a pool's call queue)."""

@@ -18,7 +18,7 @@ from pathlib import Path
 from .._version import __version__
 from ..errors import CondyleError
 from .hashes import file_hash
-from .jobs import JOB_KINDS
+from .kinds import JOB_SPECS
 
 __all__ = ["MAX_JOBS", "RECORD_VERSION", "Job", "build_jobs", "file_hash", "is_complete",
            "read_record"]
@@ -106,7 +106,7 @@ def count_jobs(study):
     n = 0
     for subject in study.subjects:
         for kind in subject.jobs:
-            spec = JOB_KINDS[kind]
+            spec = JOB_SPECS[kind]
             models = _models(kind, subject.options.get(spec.needs, subject.options[kind]))
             n += len(subject.recordings) * len(models)
     return n
@@ -141,7 +141,7 @@ def build_jobs(study, hash=file_hash):
         folder = study.output / "subjects" / subject.name
         cal = _relative(subject.calibration, root) if subject.calibration else None
         for kind in subject.jobs:  # the kinds' order: what a kind needs comes first
-            spec = JOB_KINDS[kind]
+            spec = JOB_SPECS[kind]
             for recording in subject.recordings:
                 if recording not in digests:
                     digests[recording] = hash(recording)

@@ -8,7 +8,9 @@ through :class:`condyle.dask.ClusterExecutor` (or any
 ``distributed.Client(...).get_executor()``); or :class:`SerialExecutor`, in
 this process. A job is submitted once the job it needs has finished; a job
 whose needed job failed fails too, with the reason
-(:mod:`condyle.batch.schedule`). Workers return numbers; this process writes
+(:mod:`condyle.batch.schedule`, which the runner gives what a worker runs for a
+job, :func:`condyle.batch.jobs.execute`: the only module of the batch that
+imports the fits and the tracking). Workers return numbers; this process writes
 every file, atomically, each job's the moment it ends
 (:mod:`condyle.batch.records`), then the results table and the HTML summary.
 One run of a study at a time (:mod:`condyle.batch.lock`); unchanged files are
@@ -28,6 +30,7 @@ from ..errors import CondyleError
 from ..results import Result
 from .graph import build_jobs, is_complete, read_record
 from .hashes import CACHE_NAME, FileHashes
+from .jobs import execute
 from .lock import study_lock
 from .pool import SerialExecutor, available_cores, default_executor
 from .records import rows_of
@@ -170,7 +173,7 @@ def _run(study, executor, progress, force, summary):
     # The jobs complete from an earlier run count as done from the start.
     bar = progress_bar(progress, len(jobs), desc="batch", unit="job", initial=n_skipped)
     try:
-        schedule(jobs, records, executor, bar, study.timeout_s)
+        schedule(jobs, records, executor, bar, study.timeout_s, execute=execute)
     finally:
         bar.close()
         if own is not None:

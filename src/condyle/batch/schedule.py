@@ -37,7 +37,6 @@ from collections import deque
 from concurrent.futures.process import BrokenProcessPool
 
 from ..errors import CondyleError
-from .jobs import execute
 from .records import failed_upstream, lost, write_outputs
 
 __all__ = ["DEFAULT_WINDOW", "HEARTBEAT_S", "MAX_WORKER_LOSSES", "ClusterLostError",
@@ -84,8 +83,9 @@ class ClusterLostError(CondyleError):
 
 
 class _Loop:
-    def __init__(self, jobs, records, executor, bar, timeout_s=None):
+    def __init__(self, jobs, records, executor, bar, timeout_s, execute):
         self.jobs, self.records, self.executor, self.bar = jobs, records, executor, bar
+        self.execute = execute
         self.window = getattr(executor, "window", None) or DEFAULT_WINDOW
         self.ready, self.suspects = deque(), deque()
         self.waiting, self.flight, self.losses = {}, {}, {}
@@ -112,8 +112,8 @@ class _Loop:
             upstream = {"finger": up["finger"], "model": up["rows"][0]["model"]}
         generation = getattr(self.executor, "renewals", 0)
         try:
-            future = self.executor.submit(execute, job.kind, str(job.recording), job.options,
-                                          upstream)
+            future = self.executor.submit(self.execute, job.kind, str(job.recording),
+                                          job.options, upstream)
         except BrokenProcessPool as exc:
             self.broken(job, alone, generation, exc)
             return
@@ -276,7 +276,7 @@ class _Loop:
             raise
 
 
-def schedule(jobs, records, executor, bar, timeout_s=None):
+def schedule(jobs, records, executor, bar, timeout_s=None, *, execute):
     """Run the jobs not in ``records`` on ``executor``; fill ``records`` with every job's record.
 
     Parameters
@@ -295,10 +295,14 @@ def schedule(jobs, records, executor, bar, timeout_s=None):
         Updated once per job recorded, refreshed every :data:`HEARTBEAT_S`.
     timeout_s : float, optional
         Seconds a job may run (see the module's notes); None: no limit.
+    execute : callable
+        What a worker runs for a job, ``execute(kind, path, options, upstream)``, a
+        module-level function (:func:`condyle.batch.jobs.execute`, which the runner
+        gives): the loop knows a job's kind and options, not what it runs.
 
     Raises
     ------
     ClusterLostError
         The cluster is gone: one line, the jobs finished until then recorded.
     """
-    _Loop(jobs, records, executor, bar, timeout_s).run()
+    _Loop(jobs, records, executor, bar, timeout_s, execute).run()

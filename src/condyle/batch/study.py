@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import CondyleError
-from .jobs import JOB_KINDS
+from .kinds import JOB_SPECS
 from .walk import glob_files
 
 if sys.version_info >= (3, 11):
@@ -75,14 +75,14 @@ __all__ = ["DEFAULT_JOBS", "DEFAULT_TIMEOUT_S", "FAULT_SEPARATOR", "MAX_RECORDIN
 
 #: What a study does when it names no ``jobs``.
 DEFAULT_JOBS = ("fit-finger", "track")
-_STUDY_KEYS = {"output", "jobs", "subjects", "timeout", *JOB_KINDS}
+_STUDY_KEYS = {"output", "jobs", "subjects", "timeout", *JOB_SPECS}
 #: Seconds a job may run when the study names no ``timeout``: well past any fit of a
 #: recording (seconds to minutes), short enough that a hung job does not hold a study a day.
 DEFAULT_TIMEOUT_S = 3600.0
 #: The longest ``timeout``, seconds (a week).
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
 _DURATION = re.compile(r"(?:(\d+(?:\.\d+)?)h)?(?:(\d+(?:\.\d+)?)m)?(?:(\d+(?:\.\d+)?)s)?")
-_SUBJECT_KEYS = {"name", "recordings", "calibration", "jobs", *JOB_KINDS}
+_SUBJECT_KEYS = {"name", "recordings", "calibration", "jobs", *JOB_SPECS}
 #: Bytes a study file may have (a study of thousands of subjects is well under this).
 MAX_STUDY_BYTES = 8 << 20
 #: Recordings a study may name over all its subjects (see also graph.MAX_JOBS).
@@ -208,7 +208,7 @@ def _read_toml(path):
 
 def _check_options(kind, table, base, errors, where, text=""):
     """The options of one job kind: ``base`` overridden by ``table``, checked."""
-    spec = {o.name: o for o in JOB_KINDS[kind].options}
+    spec = {o.name: o for o in JOB_SPECS[kind].options}
     out = dict(base)
     if not isinstance(table, dict):
         errors.add(where, f"expected a table of {kind} options")
@@ -259,14 +259,14 @@ def parse_timeout(value):
 def _check_jobs(value, errors, where):
     if (not isinstance(value, list) or not value
             or not all(isinstance(v, str) for v in value)):
-        errors.add(where, f"expected a list of job kinds ({', '.join(JOB_KINDS)}), got {value!r}")
+        errors.add(where, f"expected a list of job kinds ({', '.join(JOB_SPECS)}), got {value!r}")
         return DEFAULT_JOBS
-    unknown = [v for v in value if v not in JOB_KINDS]
+    unknown = [v for v in value if v not in JOB_SPECS]
     if unknown:
-        errors.add(where, f"unknown job kind {unknown[0]!r} (known: {', '.join(JOB_KINDS)})")
-    jobs = tuple(v for v in JOB_KINDS if v in value)  # the kinds' own order: fits first
+        errors.add(where, f"unknown job kind {unknown[0]!r} (known: {', '.join(JOB_SPECS)})")
+    jobs = tuple(v for v in JOB_SPECS if v in value)  # the kinds' own order: fits first
     for kind in jobs:
-        need = JOB_KINDS[kind].needs
+        need = JOB_SPECS[kind].needs
         if need and need not in jobs:
             errors.add(where, f"{kind!r} needs {need!r} in the same list")
     return jobs
@@ -319,7 +319,7 @@ def _subject(k, table, root, output, study_jobs, study_options, names, errors, t
     jobs = (_check_jobs(table["jobs"], errors, f"{where}.jobs") if "jobs" in table
             else study_jobs)
     options = {kind: _check_options(kind, table.get(kind, {}), study_options[kind], errors,
-                                    f"{where}.{kind}", text) for kind in JOB_KINDS}
+                                    f"{where}.{kind}", text) for kind in JOB_SPECS}
     calibration = recordings[0] if recordings else None
     if "calibration" in table:
         value = table["calibration"]
@@ -381,8 +381,8 @@ def load_study(path):
     for key in sorted(set(data) - _STUDY_KEYS):
         errors.unknown(key, _STUDY_KEYS, text)
     jobs = _check_jobs(data["jobs"], errors, "jobs") if "jobs" in data else DEFAULT_JOBS
-    options = {kind: _check_options(kind, data.get(kind, {}), JOB_KINDS[kind].defaults(),
-                                    errors, kind, text) for kind in JOB_KINDS}
+    options = {kind: _check_options(kind, data.get(kind, {}), JOB_SPECS[kind].defaults(),
+                                    errors, kind, text) for kind in JOB_SPECS}
     output = data.get("output", "batch-output")
     if not isinstance(output, str) or not output.strip() or _CONTROL.search(output):
         errors.add("output", f"expected a folder name, got {output!r}")
