@@ -9,9 +9,8 @@ error). :class:`Skeleton` is the simulator-neutral description both write;
 :func:`read_mot` the motions (radians, one unit per file).
 """
 
-from .actuators import mjcf_ctrl
 from .handskeleton import HandSkeleton, HingeMovement
-from .mjcf import MjcfExport, mjcf_joint_names, mjcf_qpos, mjcf_theta, to_mjcf
+from .mjcf import MjcfExport, mjcf_ctrl, mjcf_joint_names, mjcf_qpos, mjcf_theta, to_mjcf
 from .motion import (
     CouplingFit,
     JointMotionFit,

@@ -2,7 +2,7 @@
 
 ``to_mjcf(..., actuators=True)`` writes a ``<position>`` actuator named after
 each movement on its hinge (the frame angle phi, so its control is the
-hinge's ``qpos``: :func:`mjcf_ctrl`), except each finger's DIP, which follows
+hinge's ``qpos``: :func:`condyle.export.mjcf.mjcf_ctrl`), except each finger's DIP, which follows
 its PIP through the coupling equality (a servo there would fight it). Each
 servo is a critically damped spring of :data:`SERVO_HZ` on the inertia it moves
 at the rest pose: ``kp = (2 pi f)^2 I``, ``kv = 2 (2 pi f) I``, stiff enough that
@@ -12,23 +12,12 @@ a hand's weight bends no pose by more than a fraction of a millimetre
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from ..errors import CondyleError
 from ..geometry import FRAME_NAMES
 from ..hand.points import HAND_FRAME_NAMES
-from .handskeleton import as_skeleton
 
-if TYPE_CHECKING:
-    from .._typing import ArrayLike
-    from ..finger import Finger
-    from ..fit.hand_result import HandFit
-    from ..hand.model import Hand
-    from .skeleton import Skeleton
-
-__all__ = ["SERVO_HZ", "actuated", "mjcf_ctrl", "servo_gains"]
+__all__ = ["SERVO_HZ", "actuated", "servo_gains"]
 
 #: The servos' natural frequency, Hz: well above a finger's fall (a few Hz),
 #: well below MuJoCo's step (2 pi f dt = 0.06 at 2.5e-4 s).
@@ -93,26 +82,3 @@ def servo_gains(sk, axes):
             inertia += (own + s.mass * (lever @ lever)) * MM * MM  # kg m^2
         gains[m.name] = (omega * omega * inertia, 2.0 * omega * inertia)
     return gains
-
-
-def mjcf_ctrl(model: Finger | Hand | HandFit | Skeleton, theta: ArrayLike) -> np.ndarray:
-    """MuJoCo ``ctrl`` holding condyle's angles: each actuated hinge's frame angle, rad.
-
-    Parameters
-    ----------
-    model : Finger, Hand or Skeleton
-        What was exported with ``actuators=True``.
-    theta : array_like
-        The angles, rad, as for :func:`condyle.export.mjcf_qpos`.
-
-    Returns
-    -------
-    ndarray, shape (..., n_actuators)
-        In the actuators' order (the movements', less the coupled DIPs).
-    """
-    sk = as_skeleton(model)
-    th = sk.as_theta(theta)
-    moves = actuated(sk)
-    if not moves:
-        raise CondyleError("The model has no movement to actuate.")
-    return np.stack([m.state(th[..., m.finger, m.index])[0] for m in moves], axis=-1)

@@ -47,8 +47,8 @@ from .xmlfile import write_xml
 if TYPE_CHECKING:
     from .._typing import ArrayLike
 
-__all__ = ["MjcfExport", "as_skeleton", "mjcf_joint_names", "mjcf_qpos", "mjcf_theta", "to_mjcf",
-           "write_xml"]
+__all__ = ["MjcfExport", "as_skeleton", "mjcf_ctrl", "mjcf_joint_names", "mjcf_qpos", "mjcf_theta",
+           "to_mjcf", "write_xml"]
 
 #: Integration step written in the file, s: the equality constraints' time
 #: constant must be at least two steps, and a stiff one keeps them tight.
@@ -234,6 +234,30 @@ class MjcfExport(Result):
         lines += [f"  coupling {k}: worst {v:.3g} rad, {self.coupling_tip_error[k]:.3g} mm at "
                   "the fingertip" for k, v in self.coupling_error.items()]
         return "\n".join(lines)
+
+
+def mjcf_ctrl(model: Model, theta: ArrayLike) -> np.ndarray:
+    """MuJoCo ``ctrl`` holding condyle's angles: each actuated hinge's frame angle, rad.
+
+    Parameters
+    ----------
+    model : Finger, Hand, HandFit or Skeleton
+        What was exported with ``actuators=True`` (its actuators,
+        :mod:`condyle.export.actuators`).
+    theta : array_like
+        The angles, rad, as for :func:`condyle.export.mjcf_qpos`.
+
+    Returns
+    -------
+    ndarray, shape (..., n_actuators)
+        In the actuators' order (the movements', less the coupled DIPs).
+    """
+    sk = as_skeleton(model)
+    th = sk.as_theta(theta)
+    moves = actuated(sk)
+    if not moves:
+        raise CondyleError("The model has no movement to actuate.")
+    return np.stack([m.state(th[..., m.finger, m.index])[0] for m in moves], axis=-1)
 
 
 def _fmt(values):

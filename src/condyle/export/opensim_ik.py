@@ -22,28 +22,17 @@ import numpy as np
 from ..errors import CondyleError
 from .handskeleton import as_skeleton
 from .skeleton import LANDMARK_PREFIX
-from .xmlfile import write_xml
+from .xmlfile import DOCUMENT_VERSION, setup_element, write_xml
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
 
     from .handskeleton import Model
 
-__all__ = ["IK_ACCURACY", "setup_element", "write_ik_setup"]
+__all__ = ["DOCUMENT_VERSION", "IK_ACCURACY", "setup_element", "write_ik_setup"]
 
 #: The accuracy condyle's IK setups use (the default 1e-5 is wrong on these models).
 IK_ACCURACY = 1e-10
-#: The OpenSim document version written (OpenSim 4.6, the version the tests load it with).
-DOCUMENT_VERSION = "40600"
-
-
-def setup_element(parent, tag, text=None, **attrs):
-    """A child element of an OpenSim setup document, with its text."""
-    el = ET.SubElement(parent, tag, **attrs)
-    if text is not None:
-        el.text = text
-    return el
-
 
 _sub = setup_element
 

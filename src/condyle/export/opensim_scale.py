@@ -36,10 +36,9 @@ from ..hand.model import Hand
 from ..hand.points import DIGIT_NAMES, FINGER_NAMES
 from ..io import Recording
 from .handskeleton import HandSkeleton
-from .opensim_ik import DOCUMENT_VERSION
-from .opensim_ik import setup_element as element
 from .skeleton import LANDMARK_PREFIX
-from .xmlfile import write_xml
+from .xmlfile import DOCUMENT_VERSION, write_xml
+from .xmlfile import setup_element as element
 
 __all__ = ["SCALE_MATCH_MM", "digit_scales", "generic_fit", "scale_measurements",
            "static_markers", "write_scale_setup"]

@@ -45,12 +45,11 @@ from .base import BASE_NAME, OSIM_BASE_COORDINATES, base_osim_values, resolve_ba
 from .coupling import conjunct_function, coupler_function
 from .handskeleton import Model, as_skeleton
 from .motion import fit_joint_spline
-from .opensim_ik import DOCUMENT_VERSION
-from .opensim_ik import setup_element as element
 from .physics import JOINT_DAMPING, gear, gravity_vector, limit_force_values
 from .skeleton import VIRTUAL_MASS, VIRTUAL_RADIUS_MM
 from .units import MM, is_rotational
-from .xmlfile import write_xml
+from .xmlfile import DOCUMENT_VERSION, write_xml
+from .xmlfile import setup_element as element
 
 __all__ = ["OsimExport", "to_osim"]
 

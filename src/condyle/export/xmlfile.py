@@ -2,7 +2,9 @@
 
 Both XML exporters (:mod:`condyle.export.mjcf`, :mod:`condyle.export.osim`) and the
 OpenSim setups (:mod:`condyle.export.opensim_ik`, :mod:`condyle.export.opensim_scale`)
-write through :func:`write_xml`, so that none of them imports another for it.
+write through :func:`write_xml`, so that none of them imports another for it; the
+OpenSim model and setups build their documents with :func:`setup_element` and stamp
+them with :data:`DOCUMENT_VERSION` (:mod:`condyle.export.opensim_ik` re-exports both).
 """
 
 from __future__ import annotations
@@ -12,7 +14,18 @@ from pathlib import Path
 
 from ..tables import atomic_write
 
-__all__ = ["write_xml"]
+__all__ = ["DOCUMENT_VERSION", "setup_element", "write_xml"]
+
+#: The OpenSim document version written (OpenSim 4.6, the version the tests load it with).
+DOCUMENT_VERSION = "40600"
+
+
+def setup_element(parent, tag, text=None, **attrs):
+    """A child element of an OpenSim setup document, with its text."""
+    el = ET.SubElement(parent, tag, **attrs)
+    if text is not None:
+        el.text = text
+    return el
 
 
 def write_xml(path: str | Path, root: ET.Element, *, declaration: bool = True) -> None:
