@@ -73,6 +73,8 @@ from .frame_angles import ANGLE_FTOL as ANGLE_FTOL
 from .frame_angles import ANGLE_MAX_ITER as ANGLE_MAX_ITER
 from .frame_angles import ANGLE_XTOL as ANGLE_XTOL
 from .frame_angles import angles_of_new_frames, initial_angles, solve_angles
+from .holdout import HOLDOUT, holdout_frames
+from .holdout import HOLDOUT_BLOCKS as HOLDOUT_BLOCKS
 from .register import apply_transform, register_finger
 
 if TYPE_CHECKING:
@@ -102,43 +104,6 @@ MIN_FIT_FRAMES = 10
 REGISTRATIONS = ("rigid", "per-frame", "per-frame-plane")
 #: The solvers of the shared parameters (see :func:`fit_finger`).
 SOLVERS = ("projection", "sparse")
-#: Default fraction of frames held out.
-HOLDOUT = 0.2
-#: Number of contiguous blocks the held-out frames are drawn from.
-HOLDOUT_BLOCKS = 20
-def holdout_frames(n_frames, fraction=HOLDOUT, n_blocks=HOLDOUT_BLOCKS):
-    """Which frames to hold out: whole contiguous blocks, spread evenly over the recording.
-
-    Parameters
-    ----------
-    n_frames : int
-        Number of frames.
-    fraction : float
-        Fraction of the blocks held out, in [0, 1).
-    n_blocks : int
-        The recording is cut into this many blocks of consecutive frames.
-
-    Returns
-    -------
-    ndarray of bool, shape (n_frames,)
-        True for held-out frames.
-
-    Examples
-    --------
-    >>> holdout_frames(10, 0.2, n_blocks=5).astype(int)
-    array([0, 0, 0, 0, 1, 1, 0, 0, 0, 0])
-    """
-    if not 0 <= fraction < 1:
-        raise CondyleError(f"Expected `holdout` to be in [0, 1), got {fraction!r}.")
-    n_frames = int(n_frames)
-    n_blocks = max(1, min(int(n_blocks), n_frames))
-    block = np.arange(n_frames) * n_blocks // max(n_frames, 1)
-    n_held = round(fraction * n_blocks)
-    held = np.zeros(n_blocks, dtype=bool)
-    if n_held:
-        # The middle of each of n_held equal stretches: evenly spread, deterministic.
-        held[((2 * np.arange(n_held) + 1) * n_blocks) // (2 * n_held)] = True
-    return held[block]
 
 
 def _rms(err):

@@ -28,7 +28,7 @@ lengths trade off along a nearly flat direction (the markers sit on the digits
 only), which the solve crawled along without end. A marker not seen in a
 frame drops its three residuals only; a frame without every back-of-hand
 marker has no hand frame, and no state (NaN). The held-out frames (whole
-blocks, :func:`condyle.fit.finger.holdout_frames`) never touch the shared
+blocks, :func:`condyle.fit.holdout.holdout_frames`) never touch the shared
 parameters: their rms is the fair score.
 """
 
@@ -47,7 +47,6 @@ from ..hand.tree import hand_records_of
 from ..io.selection import frame_slice
 from ..kernels import backend
 from ..kernels.hand_markers import compile_ahead
-from .finger import HOLDOUT, holdout_frames
 from .hand_anatomy import hold_limits, model_side
 from .hand_data import (
     BACK_MARKERS,
@@ -85,6 +84,7 @@ from .hand_solve import (
     state_information,
 )
 from .hand_uncertainty import estimate_uncertainty
+from .holdout import HOLDOUT, holdout_frames
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence

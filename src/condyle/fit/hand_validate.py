@@ -16,7 +16,7 @@ one marker on a finger leaves).
 Protocols (which frames calibrate, which are predicted):
 
 * ``"held-out frames"`` (default): one fit of ``frames``; its held-out blocks
-  (:func:`condyle.fit.finger.holdout_frames`) are predicted;
+  (:func:`condyle.fit.holdout.holdout_frames`) are predicted;
 * ``"later frames"`` (``calibrate_frames``): calibrated on those frames alone,
   the rest of ``frames`` predicted;
 * ``"other recording"`` (``other``): calibrated on ``recording``
@@ -50,7 +50,6 @@ from ..errors import CondyleError
 from ..hand.model import Hand
 from ..io.selection import frame_slice
 from .block_bootstrap import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, paired_block_bootstrap
-from .finger import HOLDOUT
 from .hand import fit_hand
 from .hand_data import BACK_MARKERS, DIGIT_MARKERS, pick_markers
 from .hand_predict import (
@@ -62,6 +61,7 @@ from .hand_predict import (
     skin_in_hand,
 )
 from .hand_validation import HandValidation, ModelScore
+from .holdout import HOLDOUT
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
