@@ -16,6 +16,7 @@ from condyle.export import (
     theta_from_phi,
     to_mjcf,
 )
+from condyle.export.xmlfile import xml_numbers
 from helpers.export import FITTED_LIKE, MARKERS, finger_states, fingers
 from helpers.mjcf import (
     SIM_COUPLING_RESIDUAL,
@@ -40,6 +41,14 @@ TIGHTNESS = 0.5
 SIM_SECONDS = 1.0
 N_STATES = 300
 
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=1, max_size=6))
+def test_xml_numbers_read_back_exactly(values):
+    """The numbers both XML formats write: one token a number, each the same float again."""
+    assert [float(t) for t in xml_numbers(np.array(values)).split(" ")] == values
+    assert xml_numbers(values[0]) == repr(float(values[0]))
 
 def test_loads_with_radian_limits_and_named_joints(export_finger, tmp_path, capfd):
     res = to_mjcf(export_finger, tmp_path / "f.xml")

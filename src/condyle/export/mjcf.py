@@ -42,7 +42,7 @@ from .motion import theta_from_phi
 from .physics import JOINT_DAMPING, MJCF_LIMIT_SOLREF, gravity_vector
 from .skeleton import VIRTUAL_MASS, VIRTUAL_RADIUS_MM
 from .units import MM
-from .xmlfile import write_xml
+from .xmlfile import write_xml, xml_numbers
 
 if TYPE_CHECKING:
     from .._typing import ArrayLike
@@ -236,10 +236,6 @@ class MjcfExport(Result):
         return "\n".join(lines)
 
 
-def _fmt(values):
-    return " ".join(repr(float(v)) for v in np.atleast_1d(values))
-
-
 def _sub(parent, tag, **attrs):
     return ET.SubElement(parent, tag, {k: v for k, v in attrs.items() if v is not None})
 
@@ -250,35 +246,35 @@ def _body(parent, seg, mirror=False):
     if seg.placement is not None:
         pos = seg.placement[:3, 3]
         x, y, z, w = Rotation.from_matrix(seg.placement[:3, :3]).as_quat()
-        quat = _fmt([w, x, y, z])
+        quat = xml_numbers([w, x, y, z])
     else:
         pos = np.array([0.0, 0.0, seg.offset + seg.movement.joint.along])
-    body = _sub(parent, "body", name=seg.name, pos=_fmt(pos * MM), quat=quat)
-    _sub(body, "inertial", pos=_fmt(seg.com * MM), mass=repr(seg.mass),
-         diaginertia=_fmt(seg.inertia * MM * MM))
+    body = _sub(parent, "body", name=seg.name, pos=xml_numbers(pos * MM), quat=quat)
+    _sub(body, "inertial", pos=xml_numbers(seg.com * MM), mass=repr(seg.mass),
+         diaginertia=xml_numbers(seg.inertia * MM * MM))
     m = seg.movement
     if m is not None:
         across, along, hinge = _axes(m, mirror)
         if not m.motion.is_exact:
             # the slides carry no motion of their own: undamped (the physics module)
-            _sub(body, "joint", name=m.name + "_across", type="slide", axis=_fmt(across),
+            _sub(body, "joint", name=m.name + "_across", type="slide", axis=xml_numbers(across),
                  damping="0")
-            _sub(body, "joint", name=m.name + "_along", type="slide", axis=_fmt(along),
+            _sub(body, "joint", name=m.name + "_along", type="slide", axis=xml_numbers(along),
                  damping="0")
             anchor = None
         else:
             # a circle: turn about its centre, a radius behind the contact point
-            anchor = _fmt([0.0, 0.0, -m.motion.along * MM])
-        _sub(body, "joint", name=m.name, type="hinge", axis=_fmt(hinge), pos=anchor,
-             range=_fmt(m.phi_limits))
+            anchor = xml_numbers([0.0, 0.0, -m.motion.along * MM])
+        _sub(body, "joint", name=m.name, type="hinge", axis=xml_numbers(hinge), pos=anchor,
+             range=xml_numbers(m.phi_limits))
     if seg.twist is not None:  # a second hinge after the first, about the body's origin
-        _sub(body, "joint", name=seg.twist.name, type="hinge", axis=_fmt(seg.twist.axis),
-             range=_fmt(seg.twist.phi_limits))
+        _sub(body, "joint", name=seg.twist.name, type="hinge", axis=xml_numbers(seg.twist.axis),
+             range=xml_numbers(seg.twist.phi_limits))
     if seg.bone is not None:
         _sub(body, "geom", name=seg.name, type="capsule", size=repr(seg.radius * MM),
-             fromto=_fmt(np.concatenate(seg.bone) * MM))
+             fromto=xml_numbers(np.concatenate(seg.bone) * MM))
     for name, point in seg.sites:
-        _sub(body, "site", name=name, pos=_fmt(point * MM), size=repr(SITE_SIZE))
+        _sub(body, "site", name=name, pos=xml_numbers(point * MM), size=repr(SITE_SIZE))
     return body
 
 
@@ -328,22 +324,22 @@ def _contact_exclusions(contact, sk, palm):
 
 def _equalities(root, sk):
     eq = _sub(root, "equality")
-    solref, solimp = _fmt(EQUALITY_SOLREF), _fmt(EQUALITY_SOLIMP)
+    solref, solimp = xml_numbers(EQUALITY_SOLREF), xml_numbers(EQUALITY_SOLIMP)
     for m in sk.movements:
         if m.motion.is_exact:
             continue
         for side, coef in (("across", m.motion.coef_across), ("along", m.motion.coef_along)):
             _sub(eq, "joint", name=f"{m.name}_{side}", joint1=f"{m.name}_{side}",
-                 joint2=m.name, polycoef=_fmt(np.pad(coef * MM, (0, 5 - len(coef)))),
+                 joint2=m.name, polycoef=xml_numbers(np.pad(coef * MM, (0, 5 - len(coef)))),
                  solref=solref, solimp=solimp)
     for dip, pip, fit in sk.couplings:
         _sub(eq, "joint", name=f"{dip.name}_coupling", joint1=dip.name, joint2=pip.name,
-             polycoef=_fmt(np.pad(fit.coef, (0, 5 - len(fit.coef)))), solref=solref,
+             polycoef=xml_numbers(np.pad(fit.coef, (0, 5 - len(fit.coef)))), solref=solref,
              solimp=solimp)
     for m in sk.movements:
         if m.derived:  # the thumb metacarpal's conjunct pronation, k times CMC flexion
             _sub(eq, "joint", name=f"{m.name}_coupling", joint1=m.name, joint2=m.driver,
-                 polycoef=_fmt(conjunct_polycoef(m)), solref=solref, solimp=solimp)
+                 polycoef=xml_numbers(conjunct_polycoef(m)), solref=solref, solimp=solimp)
 
 
 #: Keyframe times when none are given: frames at this rate, Hz.
@@ -365,8 +361,8 @@ def _keyframes(root, names, keyframes, times, actuated=()):
     columns = [address[names.index(n)] for n in actuated]
     keys = _sub(root, "keyframe")
     for k, (t, q) in enumerate(zip(times, qpos, strict=True)):
-        _sub(keys, "key", name=f"frame{k}", time=repr(float(t)), qpos=_fmt(q),
-             ctrl=_fmt(q[columns]) if columns else None)
+        _sub(keys, "key", name=f"frame{k}", time=repr(float(t)), qpos=xml_numbers(q),
+             ctrl=xml_numbers(q[columns]) if columns else None)
 
 
 def _actuators(root, sk):
@@ -376,7 +372,7 @@ def _actuators(root, sk):
     for m in actuated(sk):
         kp, kv = gains[m.name]
         _sub(act, "position", name=m.name, joint=m.name, kp=repr(float(kp)), kv=repr(float(kv)),
-             ctrlrange=_fmt(m.phi_limits))
+             ctrlrange=xml_numbers(m.phi_limits))
 
 
 def to_mjcf(model: Model, path: str | Path, *, base: str | None = None,
@@ -433,27 +429,28 @@ def to_mjcf(model: Model, path: str | Path, *, base: str | None = None,
     root = ET.Element("mujoco", model=sk.name)
     root.append(ET.Comment(_comment(sk, result)))
     _sub(root, "compiler", angle="radian", autolimits="true")
-    _sub(root, "option", timestep=repr(TIMESTEP), gravity=_fmt(gravity_vector()),
+    _sub(root, "option", timestep=repr(TIMESTEP), gravity=xml_numbers(gravity_vector()),
          integrator=INTEGRATOR)
     default = _sub(root, "default")
-    _sub(default, "joint", damping=repr(JOINT_DAMPING), solreflimit=_fmt(MJCF_LIMIT_SOLREF))
+    _sub(default, "joint", damping=repr(JOINT_DAMPING), solreflimit=xml_numbers(MJCF_LIMIT_SOLREF))
     _sub(default, "geom", rgba="0.85 0.7 0.6 1")
     world = _sub(root, "worldbody")
     bodies = {"": world}
     if base == "free":  # a light body at the root frame, free in the world
         pose = getattr(sk, "base_pose", None)  # a fit's first pose: qpos0 there
         start = base_mjcf_qpos(np.eye(4) if pose is None else pose)
-        bodies[""] = _sub(world, "body", name=BASE_NAME, pos=_fmt(start[:3]),
-                          quat=_fmt(start[3:]))
+        bodies[""] = _sub(world, "body", name=BASE_NAME, pos=xml_numbers(start[:3]),
+                          quat=xml_numbers(start[3:]))
         _sub(bodies[""], "freejoint", name=BASE_NAME)
+        inertia = np.full(3, 0.4 * VIRTUAL_MASS * (VIRTUAL_RADIUS_MM * MM) ** 2)
         _sub(bodies[""], "inertial", pos="0 0 0", mass=repr(VIRTUAL_MASS),
-             diaginertia=_fmt(np.full(3, 0.4 * VIRTUAL_MASS * (VIRTUAL_RADIUS_MM * MM) ** 2)))
+             diaginertia=xml_numbers(inertia))
     for seg in sk.segments:
         bodies[seg.name] = _body(bodies[seg.parent], seg, getattr(sk, "mirrored", False))
     box = getattr(sk, "palm_box", None)
     if box is not None:  # the palm's box, in the hand frame (the palm's)
-        _sub(bodies["palm"], "geom", name="palm", type="box", pos=_fmt(box[0] * MM),
-             size=_fmt(box[1] * MM))
+        _sub(bodies["palm"], "geom", name="palm", type="box", pos=xml_numbers(box[0] * MM),
+             size=xml_numbers(box[1] * MM))
     _contact_exclusions(_sub(root, "contact"), sk, box is not None)
     _equalities(root, sk)
     if actuators:

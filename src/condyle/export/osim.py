@@ -50,7 +50,7 @@ from .opensim_ik import setup_element as element
 from .physics import JOINT_DAMPING, gear, gravity_vector, limit_force_values
 from .skeleton import VIRTUAL_MASS, VIRTUAL_RADIUS_MM
 from .units import MM, is_rotational
-from .xmlfile import write_xml
+from .xmlfile import write_xml, xml_numbers
 
 __all__ = ["OsimExport", "to_osim"]
 
@@ -97,15 +97,11 @@ class OsimExport(Result):
     success, message = True, property(lambda self: f"OpenSim model written to {self.path}.")
 
 
-def _fmt(values):
-    return " ".join(repr(float(v)) for v in np.atleast_1d(values))
-
-
 def _frame(parent, name, owner, translation, orientation=(0.0, 0.0, 0.0)):
     frame = element(parent, "PhysicalOffsetFrame", name=name)
     element(frame, "socket_parent", owner)
-    element(frame, "translation", _fmt(translation))
-    element(frame, "orientation", _fmt(orientation))
+    element(frame, "translation", xml_numbers(translation))
+    element(frame, "orientation", xml_numbers(orientation))
 
 
 def _expressions(joint):
@@ -125,7 +121,7 @@ def _axis(transform, name, axis, coordinate=None, function=None):
     """One TransformAxis of ``function`` (:func:`_function`; None for a constant 0)."""
     ax = element(transform, "TransformAxis", name=name)
     element(ax, "coordinates", coordinate or "")
-    element(ax, "axis", _fmt(axis))
+    element(ax, "axis", xml_numbers(axis))
     _function(ax, function or ("constant",))
 
 
@@ -139,7 +135,7 @@ def _function(parent, function):
     elif kind == "linear":
         slope = function[1] if len(function) > 1 else 1.0
         element(element(parent, "LinearFunction", name="function"), "coefficients",
-             _fmt([slope, 0.0]))
+             xml_numbers([slope, 0.0]))
     elif kind == "sine":  # amplitude * sin(q + phase)
         fn = element(parent, "Sine", name="function")
         for tag, value in zip(("amplitude", "omega", "phase", "offset"),
@@ -151,8 +147,8 @@ def _function(parent, function):
         element(fn, "variables", "q")
     else:
         fn = element(parent, "SimmSpline", name="function")
-        element(fn, "x", _fmt(function[1]))
-        element(fn, "y", _fmt(function[2]))
+        element(fn, "x", xml_numbers(function[1]))
+        element(fn, "y", xml_numbers(function[2]))
 
 
 def _joint_functions(movement, functions):
@@ -176,13 +172,13 @@ def _custom_joint(joints, seg, parent, functions, mirror=False):
     coords = element(joint, "coordinates")
     c = element(coords, "Coordinate", name=m.name)
     element(c, "default_value", repr(m.default))
-    element(c, "range", _fmt(m.limits))
+    element(c, "range", xml_numbers(m.limits))
     element(c, "clamped", "true")
     element(c, "locked", "false")
     if seg.twist is not None:  # the metacarpal's conjunct pronation, coupled (constraints)
         c = element(coords, "Coordinate", name=seg.twist.name)
         element(c, "default_value", repr(seg.twist.default))
-        element(c, "range", _fmt(seg.twist.limits))
+        element(c, "range", xml_numbers(seg.twist.limits))
         element(c, "clamped", "true")
     frames = element(joint, "frames")
     if seg.placement is not None:  # a placed hinge (the thumb's CMC)
@@ -256,7 +252,7 @@ def _free_base(bodies, joints, pose=None):
     element(body, "mass", repr(VIRTUAL_MASS))
     element(body, "mass_center", "0 0 0")
     moment = 0.4 * VIRTUAL_MASS * (VIRTUAL_RADIUS_MM * MM) ** 2
-    element(body, "inertia", _fmt([moment] * 3 + [0.0] * 3))
+    element(body, "inertia", xml_numbers([moment] * 3 + [0.0] * 3))
     joint = element(joints, "CustomJoint", name=BASE_NAME)
     element(joint, "socket_parent_frame", "ground_offset")
     element(joint, "socket_child_frame", f"{BASE_NAME}_offset")
@@ -264,7 +260,7 @@ def _free_base(bodies, joints, pose=None):
     for k, name in enumerate(OSIM_BASE_COORDINATES):
         c = element(coords, "Coordinate", name=name)
         element(c, "default_value", repr(float(start[k])))
-        element(c, "range", _fmt(BASE_ANGLE_RANGE if k < 3 else BASE_POSITION_RANGE))
+        element(c, "range", xml_numbers(BASE_ANGLE_RANGE if k < 3 else BASE_POSITION_RANGE))
         element(c, "clamped", "false")
         element(c, "locked", "false")
     frames = element(joint, "frames")
@@ -285,11 +281,11 @@ def _visual(body, name, centre, kind, size):
     """Geometry on a frame of the body at ``centre`` (m): an Ellipsoid or a Brick."""
     frame = element(element(body, "components"), "PhysicalOffsetFrame", name=f"{name}_geometry")
     element(frame, "socket_parent", "..")
-    element(frame, "translation", _fmt(centre))
+    element(frame, "translation", xml_numbers(centre))
     element(frame, "orientation", "0 0 0")
     geom = element(element(frame, "attached_geometry"), kind, name=name)
     element(element(geom, "Appearance"), "color", BONE_COLOUR)
-    element(geom, "radii" if kind == "Ellipsoid" else "half_lengths", _fmt(size))
+    element(geom, "radii" if kind == "Ellipsoid" else "half_lengths", xml_numbers(size))
 
 
 def _body(bodies, seg, palm_box=None):
@@ -297,8 +293,8 @@ def _body(bodies, seg, palm_box=None):
     palm's box): OpenSim draws it, nothing collides."""
     body = element(bodies, "Body", name=seg.name)
     element(body, "mass", repr(seg.mass))
-    element(body, "mass_center", _fmt(seg.com * MM))
-    element(body, "inertia", _fmt(np.concatenate([seg.inertia * MM * MM, np.zeros(3)])))
+    element(body, "mass_center", xml_numbers(seg.com * MM))
+    element(body, "inertia", xml_numbers(np.concatenate([seg.inertia * MM * MM, np.zeros(3)])))
     if seg.bone is not None:
         start, end = seg.bone
         half = 0.5 * float(np.linalg.norm(end - start)) + seg.radius  # the capsule's reach
@@ -400,7 +396,7 @@ def to_osim(model: Model, path: str | Path, *,
     doc = ET.Element("OpenSimDocument", Version=DOCUMENT_VERSION)
     root = element(doc, "Model", name=sk.name)
     element(root, "credits", f"condyle {__version__}")
-    element(root, "gravity", _fmt(gravity_vector()))
+    element(root, "gravity", xml_numbers(gravity_vector()))
     element(root, "assembly_accuracy", repr(ASSEMBLY_ACCURACY))
     element(root, "length_units", "meters")
     element(root, "force_units", "N")
@@ -434,7 +430,7 @@ def to_osim(model: Model, path: str | Path, *,
         for name, point in seg.sites:
             mk = element(markers, "Marker", name=name)
             element(mk, "socket_parent_frame", f"/bodyset/{seg.name}")
-            element(mk, "location", _fmt(point * MM))
+            element(mk, "location", xml_numbers(point * MM))
             element(mk, "fixed", "true")
     result = _result(sk, path, functions, fits)
     if base == "free":

@@ -2,7 +2,8 @@
 
 Both XML exporters (:mod:`condyle.export.mjcf`, :mod:`condyle.export.osim`) and the
 OpenSim setups (:mod:`condyle.export.opensim_ik`, :mod:`condyle.export.opensim_scale`)
-write through :func:`write_xml`, so that none of them imports another for it.
+write through :func:`write_xml`, so that none of them imports another for it; the two
+formats write their numbers with :func:`xml_numbers`.
 """
 
 from __future__ import annotations
@@ -10,9 +11,12 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
+
+from .._typing import ArrayLike
 from ..tables import atomic_write
 
-__all__ = ["write_xml"]
+__all__ = ["write_xml", "xml_numbers"]
 
 
 def write_xml(path: str | Path, root: ET.Element, *, declaration: bool = True) -> None:
@@ -24,3 +28,24 @@ def write_xml(path: str | Path, root: ET.Element, *, declaration: bool = True) -
             fh.write('<?xml version="1.0" encoding="UTF-8" ?>\n')
         fh.write(ET.tostring(root, encoding="unicode"))
         fh.write("\n")
+
+
+def xml_numbers(values: ArrayLike) -> str:
+    """The text of numbers in an XML attribute or element, as MJCF and OpenSim read them.
+
+    Parameters
+    ----------
+    values : float or array_like, shape (n,)
+        The numbers, in the file's units.
+
+    Returns
+    -------
+    str
+        Each number's ``repr`` (exact: it reads back to the same float), space-separated.
+
+    Examples
+    --------
+    >>> xml_numbers([0.1, 2, -3e-20])
+    '0.1 2.0 -3e-20'
+    """
+    return " ".join(repr(float(v)) for v in np.atleast_1d(values))
