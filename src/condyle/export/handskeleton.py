@@ -54,8 +54,8 @@ from .skeleton import (
     BONE_RADIUS_MM,
     LANDMARK_PREFIX,
     TISSUE_DENSITY,
+    VIRTUAL_INERTIA,
     VIRTUAL_MASS,
-    VIRTUAL_RADIUS_MM,
     Movement,
     Segment,
     Skeleton,
@@ -135,7 +135,7 @@ def _hinge(name, index, axis, limits, cls=HingeMovement, **more):
 
 
 def _virtual(name, parent, movement, offset, frame, sites=(), placement=None):
-    inertia = np.full(3, 0.4 * VIRTUAL_MASS * VIRTUAL_RADIUS_MM**2)
+    inertia = np.full(3, VIRTUAL_INERTIA)
     return Segment(name, parent, movement, offset, placement, None, 0.0, VIRTUAL_MASS,
                    np.zeros(3), inertia, sites, 0, frame)
 

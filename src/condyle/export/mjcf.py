@@ -40,7 +40,7 @@ from .coupling import conjunct_polycoef
 from .handskeleton import Model, as_skeleton
 from .motion import theta_from_phi
 from .physics import JOINT_DAMPING, MJCF_LIMIT_SOLREF, gravity_vector
-from .skeleton import VIRTUAL_MASS, VIRTUAL_RADIUS_MM
+from .skeleton import VIRTUAL_INERTIA, VIRTUAL_MASS
 from .units import MM
 from .xmlfile import write_xml, xml_numbers
 
@@ -442,9 +442,8 @@ def to_mjcf(model: Model, path: str | Path, *, base: str | None = None,
         bodies[""] = _sub(world, "body", name=BASE_NAME, pos=xml_numbers(start[:3]),
                           quat=xml_numbers(start[3:]))
         _sub(bodies[""], "freejoint", name=BASE_NAME)
-        inertia = np.full(3, 0.4 * VIRTUAL_MASS * (VIRTUAL_RADIUS_MM * MM) ** 2)
         _sub(bodies[""], "inertial", pos="0 0 0", mass=repr(VIRTUAL_MASS),
-             diaginertia=xml_numbers(inertia))
+             diaginertia=xml_numbers(np.full(3, VIRTUAL_INERTIA * MM * MM)))
     for seg in sk.segments:
         bodies[seg.name] = _body(bodies[seg.parent], seg, getattr(sk, "mirrored", False))
     box = getattr(sk, "palm_box", None)

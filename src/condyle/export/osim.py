@@ -48,7 +48,7 @@ from .motion import fit_joint_spline
 from .opensim_ik import DOCUMENT_VERSION
 from .opensim_ik import setup_element as element
 from .physics import JOINT_DAMPING, gear, gravity_vector, limit_force_values
-from .skeleton import VIRTUAL_MASS, VIRTUAL_RADIUS_MM
+from .skeleton import VIRTUAL_INERTIA, VIRTUAL_MASS
 from .units import MM, is_rotational
 from .xmlfile import write_xml, xml_numbers
 
@@ -251,7 +251,7 @@ def _free_base(bodies, joints, pose=None):
     body = element(bodies, "Body", name=BASE_NAME)
     element(body, "mass", repr(VIRTUAL_MASS))
     element(body, "mass_center", "0 0 0")
-    moment = 0.4 * VIRTUAL_MASS * (VIRTUAL_RADIUS_MM * MM) ** 2
+    moment = VIRTUAL_INERTIA * MM * MM
     element(body, "inertia", xml_numbers([moment] * 3 + [0.0] * 3))
     joint = element(joints, "CustomJoint", name=BASE_NAME)
     element(joint, "socket_parent_frame", "ground_offset")

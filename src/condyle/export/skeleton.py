@@ -53,6 +53,9 @@ TISSUE_DENSITY = 1.1e-6
 VIRTUAL_MASS = 1e-4
 #: ... spread as a sphere of this radius, mm.
 VIRTUAL_RADIUS_MM = 1.0
+#: ... whose moment of inertia about any axis through its centre is this, kg mm^2 (a solid
+#: sphere's 2/5 m r^2).
+VIRTUAL_INERTIA = 0.4 * VIRTUAL_MASS * VIRTUAL_RADIUS_MM**2
 #: The body and joint order of one finger: (body, movement index, bone, landmark).
 _CHAIN = (
     ("abduction", 0, None, None),
@@ -453,7 +456,7 @@ def finger_segments(tree, prefix, moves, k, body_prefix=None):
         before = tree.body(bp + body).parent
         offset = 0.0 if before == name else shift(tree, before)
         if bone is None:
-            inertia = np.full(3, 0.4 * VIRTUAL_MASS * VIRTUAL_RADIUS_MM**2)
+            inertia = np.full(3, VIRTUAL_INERTIA)
             seg = Segment(prefix + body, parent, moves[index], offset, None, None, 0.0,
                           VIRTUAL_MASS, zero, inertia, ())
         else:
