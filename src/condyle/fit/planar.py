@@ -172,6 +172,13 @@ def _check_method(method):
         raise CondyleError(f"Unknown method {method!r}; expected one of {', '.join(METHODS)}.")
 
 
+def _check_paper_centre(method, centre):
+    """The paper's method takes the centre as given (its authors had it from the skin creases)."""
+    if method == "paper" and centre is None:
+        raise CondyleError("method='paper' needs the centre (the paper took it from the skin "
+                           "creases); pass centre=(x, y) or use 'metric' or 'geometric'.")
+
+
 class _StopError(Exception):
     def __init__(self, p, nfev, note):
         self.p, self.nfev, self.note = p, nfev, note
@@ -278,9 +285,7 @@ def fit_circle(xy: ArrayLike, centre: ArrayLike | str | None = None, method: str
     _check_method(method)
     centre = _parse_centre(centre)
     xy = as_xy(xy, n_min=1 if centre is not None else 3)
-    if method == "paper" and centre is None:
-        raise CondyleError("method='paper' needs the centre (the paper took it from the skin "
-                           "creases); pass centre=(x, y) or use 'metric' or 'geometric'.")
+    _check_paper_centre(method, centre)
     xn, shift, scale = _normalise(xy, centre)
     rn, cn, converged, nfev, note = _circle_in_unit(xn, centre is not None, method, max_nfev)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -355,6 +360,7 @@ def fit_ellipse(xy: ArrayLike, centre: ArrayLike | str | None = None, method: st
     rotated = bool(rotated)
     n_params = 2 + rotated + 2 * (centre is None)
     xy = as_xy(xy, n_min=n_params)
+    _check_paper_centre(method, centre)
     if method == "paper":
         axes, c, rho, converged, nfev, note, label = _paper_fit(xy, centre, rotated, solver,
                                                                start)
@@ -411,9 +417,6 @@ def _scores(xy, axes, c, rho, valid):
 
 def _paper_fit(xy, centre, rotated, solver, start):
     """The paper's procedure, in mm as the authors ran it (its damping is not scale-free)."""
-    if centre is None:
-        raise CondyleError("method='paper' needs the centre (the paper took it from the skin "
-                           "creases); pass centre=(x, y) or use 'metric' or 'geometric'.")
     if rotated:
         raise CondyleError("method='paper' fits an axis-aligned ellipse; drop rotated=True.")
     if solver not in PAPER_SOLVERS:
