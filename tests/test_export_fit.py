@@ -84,7 +84,8 @@ def test_a_loose_ik_accuracy_warns_and_bad_setups_are_refused(tmp_path):
     for kwargs, message in [({"accuracy": 0.0}, "positive number"),
                             ({}, "Give `markers` or the `model`"),
                             ({"markers": []}, "at least one marker"),
-                            ({"markers": ["a"], "time_range": (2.0, 1.0)}, "time_range")]:
+                            ({"markers": ["a"], "time_range": (2.0, 1.0)}, "time_range"),
+                            ({"markers": ["a"], "time_range": (0.0, 1.0, 2.0)}, "time_range")]:
         with pytest.raises(condyle.CondyleError, match=message):
             write_ik_setup(tmp_path / "bad.xml", "m.osim", "m.trc", "m.mot", **kwargs)
     assert not (tmp_path / "bad.xml").exists()

@@ -160,6 +160,7 @@ def test_the_static_frames_and_bad_setups_are_refused(tmp_path):
     assert set(good) == {"palm", "thumb", "index", "middle", "ring", "little"}
     assert "index_distal" in good["index"][1] and good["palm"][1] == ["palm"]
     for kwargs, message in [({"measurements": good, "time_range": (1.0, 0.0)}, "time_range"),
+                            ({"measurements": good, "time_range": "0 1"}, "time_range"),
                             ({"measurements": {}}, "dict of name"),
                             ({"measurements": {"a": 3}}, "measurement 'a' to be"),
                             ({"measurements": {"a": ([("x",)], ["palm"])}}, "marker pairs"),

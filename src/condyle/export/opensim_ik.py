@@ -12,6 +12,7 @@ looser one.
 
 from __future__ import annotations
 
+import math
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
 
     from .handskeleton import Model
 
-__all__ = ["IK_ACCURACY", "setup_element", "write_ik_setup"]
+__all__ = ["IK_ACCURACY", "setup_element", "time_range_text", "write_ik_setup"]
 
 #: The accuracy condyle's IK setups use (the default 1e-5 is wrong on these models).
 IK_ACCURACY = 1e-10
@@ -46,6 +47,33 @@ def setup_element(parent, tag, text=None, **attrs):
 
 
 _sub = setup_element
+
+
+def time_range_text(time_range: tuple[float, float]) -> str:
+    """The text of an OpenSim tool's ``<time_range>``, checked.
+
+    Parameters
+    ----------
+    time_range : (float, float)
+        Start and end, s, ``start <= end``.
+
+    Returns
+    -------
+    str
+        ``"start end"``, each number's ``repr``.
+
+    Examples
+    --------
+    >>> time_range_text((0, 0.5))
+    '0.0 0.5'
+    """
+    try:
+        lo, hi = (float(t) for t in time_range)
+    except (TypeError, ValueError):  # not two numbers: refused below
+        lo = hi = math.nan
+    if not lo <= hi:
+        raise CondyleError(f"Expected `time_range` to be (start, end), got {time_range!r}.")
+    return f"{lo!r} {hi!r}"
 
 
 def write_ik_setup(path: str | Path, model_file: str | Path, marker_file: str | Path,
@@ -109,10 +137,7 @@ def write_ik_setup(path: str | Path, model_file: str | Path, marker_file: str | 
     _sub(tool, "marker_file", str(marker_file))
     _sub(tool, "coordinate_file", "Unassigned")
     if time_range is not None:
-        lo, hi = (float(t) for t in time_range)
-        if not lo <= hi:
-            raise CondyleError(f"Expected `time_range` to be (start, end), got {time_range!r}.")
-        _sub(tool, "time_range", f"{lo!r} {hi!r}")
+        _sub(tool, "time_range", time_range_text(time_range))
     _sub(tool, "report_errors", "true")
     _sub(tool, "output_motion_file", str(output_motion))
     _sub(tool, "report_marker_locations", "false")

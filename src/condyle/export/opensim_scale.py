@@ -36,7 +36,7 @@ from ..hand.model import Hand
 from ..hand.points import DIGIT_NAMES, FINGER_NAMES
 from ..io import Recording
 from .handskeleton import HandSkeleton
-from .opensim_ik import DOCUMENT_VERSION
+from .opensim_ik import DOCUMENT_VERSION, time_range_text
 from .opensim_ik import setup_element as element
 from .skeleton import LANDMARK_PREFIX
 from .xmlfile import write_xml
@@ -219,9 +219,7 @@ def write_scale_setup(path, model_file, marker_file, output_model, time_range, *
     dict
         The measurements written.
     """
-    lo, hi = (float(t) for t in time_range)
-    if not lo <= hi:
-        raise CondyleError(f"Expected `time_range` to be (start, end), got {time_range!r}.")
+    time_text = time_range_text(time_range)
     if not isinstance(measurements, dict) or not measurements:
         raise CondyleError("Expected `measurements` to be a dict of name to (pairs, bodies).")
     doc = ET.Element("OpenSimDocument", Version=DOCUMENT_VERSION)
@@ -252,7 +250,7 @@ def write_scale_setup(path, model_file, marker_file, output_model, time_range, *
         for body in bodies:
             element(element(body_set, "BodyScale", name=body), "axes", "X Y Z")
     element(scaler, "marker_file", str(marker_file))
-    element(scaler, "time_range", f"{lo!r} {hi!r}")
+    element(scaler, "time_range", time_text)
     element(scaler, "preserve_mass_distribution", "true")
     element(scaler, "output_model_file", str(output_model))
     write_xml(path, doc)
