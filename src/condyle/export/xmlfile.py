@@ -2,9 +2,10 @@
 
 Both XML exporters (:mod:`condyle.export.mjcf`, :mod:`condyle.export.osim`) and the
 OpenSim setups (:mod:`condyle.export.opensim_ik`, :mod:`condyle.export.opensim_scale`)
-write through :func:`write_xml`, so that none of them imports another for it; the
-OpenSim model and setups build their documents with :func:`setup_element` and stamp
-them with :data:`DOCUMENT_VERSION` (:mod:`condyle.export.opensim_ik` re-exports both).
+write through :func:`write_xml`, so that none of them imports another for it; the two
+formats write their numbers with :func:`xml_numbers`; the OpenSim model and setups build
+their documents with :func:`setup_element` and stamp them with :data:`DOCUMENT_VERSION`
+(:mod:`condyle.export.opensim_ik` re-exports both).
 """
 
 from __future__ import annotations
@@ -12,9 +13,12 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
+
+from .._typing import ArrayLike
 from ..tables import atomic_write
 
-__all__ = ["DOCUMENT_VERSION", "setup_element", "write_xml"]
+__all__ = ["DOCUMENT_VERSION", "setup_element", "write_xml", "xml_numbers"]
 
 #: The OpenSim document version written (OpenSim 4.6, the version the tests load it with).
 DOCUMENT_VERSION = "40600"
@@ -37,3 +41,24 @@ def write_xml(path: str | Path, root: ET.Element, *, declaration: bool = True) -
             fh.write('<?xml version="1.0" encoding="UTF-8" ?>\n')
         fh.write(ET.tostring(root, encoding="unicode"))
         fh.write("\n")
+
+
+def xml_numbers(values: ArrayLike) -> str:
+    """The text of numbers in an XML attribute or element, as MJCF and OpenSim read them.
+
+    Parameters
+    ----------
+    values : float or array_like, shape (n,)
+        The numbers, in the file's units.
+
+    Returns
+    -------
+    str
+        Each number's ``repr`` (exact: it reads back to the same float), space-separated.
+
+    Examples
+    --------
+    >>> xml_numbers([0.1, 2, -3e-20])
+    '0.1 2.0 -3e-20'
+    """
+    return " ".join(repr(float(v)) for v in np.atleast_1d(values))
