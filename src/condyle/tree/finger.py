@@ -9,20 +9,24 @@ is nine bodies, one per frame of :data:`condyle.geometry.FRAME_NAMES`: the base
 contact frames ``abduction``, ``proximal``, ``intermediate``, ``distal``) and a fixed
 body at each shift (the ellipse centres and the tip). The DIP's joint carries the
 PIP-DIP coupling (:class:`~condyle.tree.model.Coupling`), ratio the finger's ``alpha``.
+:func:`finger_records_of` packs, from a finger's tree, the record the compiled finger
+kernels take; the finger's solvers (its IK, its fit's start) read that.
 """
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import numpy as np
 
 from .. import anatomy
 from ..errors import CondyleError
+from ..finger import Finger
 from ..geometry import FRAME_NAMES, JOINT_NAMES, LANDMARK_NAMES, Geometry
 from .model import Body, Coupling, Dof, Joint, KinematicTree, Landmark, translation
 
-__all__ = ["finger_geometry", "finger_parts", "finger_tree"]
+__all__ = ["finger_geometry", "finger_parts", "finger_records_of", "finger_tree"]
 
 #: Each moving body of the chain: (its frame, the finger's joint field, the movement).
 _MOVING = (("abduction", "abduction", 0), ("proximal", "mcp", 1),
@@ -132,3 +136,67 @@ def finger_geometry(tree: KinematicTree, body_prefix: str = "",
             fields[field] = float(tree.body(body_prefix + frame).placement[2, 3])
     fields["metacarpal"] = -float(tree.landmark(lp + "metacarpal_base").point[2])
     return Geometry(**{name: fields[name] for name in Geometry._fields})
+
+
+#: The records :func:`finger_records_of` packed, by the identity of their model: its id ->
+#: (a weak reference to it, its record). An entry goes with its model; a Finger and a tree
+#: are immutable, so a model's record never changes.
+_records: dict[int, tuple[weakref.ref, Geometry]] = {}
+
+
+def finger_records_of(model: Finger | KinematicTree) -> Geometry:
+    """The :class:`~condyle.geometry.Geometry` record the finger kernels take, packed from a
+    Finger's tree (:func:`finger_tree`, what :func:`condyle.tree.build.as_tree` builds of
+    it) or from a finger's tree as it is (:func:`finger_geometry`).
+
+    What the finger's solvers read (:mod:`condyle.ik`'s methods and their results, the
+    finger fit's start), as the hand's read :func:`condyle.hand.tree.hand_records_of`. A
+    tree costs some 0.6 ms to build: each model's record is kept while the model lives
+    (found by identity, not by the Finger's value equality, whose hash alone costs some
+    20 us), so a solve a call builds a finger's tree once, and a hand's four fingers each
+    once.
+
+    Parameters
+    ----------
+    model : Finger or KinematicTree
+        A finger, or a finger's tree (its bodies named as :data:`~condyle.FRAME_NAMES`).
+
+    Returns
+    -------
+    Geometry
+        The semi-axes and bones, mm.
+
+    Raises
+    ------
+    CondyleError
+        When ``model`` is neither, or a tree without a finger's elliptic joints.
+
+    Examples
+    --------
+    >>> import condyle
+    >>> finger = condyle.Finger.paper_elliptic()
+    >>> finger_records_of(finger) == finger.geometry
+    True
+    >>> finger_records_of(finger) is finger_records_of(finger)   # packed once
+    True
+    >>> finger_records_of(finger_tree(finger)) == finger.geometry
+    True
+    """
+    key = id(model)
+    entry = _records.get(key)
+    if entry is not None and entry[0]() is model:
+        return entry[1]
+    if isinstance(model, KinematicTree):
+        record = finger_geometry(model)
+    elif isinstance(model, Finger):
+        record = finger_geometry(finger_tree(model))
+    else:
+        raise CondyleError(f"Expected `model` to be a Finger or a finger's KinematicTree, got "
+                           f"{type(model).__name__}.")
+
+    def forget(ref: weakref.ref, key: int = key) -> None:
+        if _records.get(key, (None,))[0] is ref:  # not a later model's entry of the same id
+            _records.pop(key, None)
+
+    _records[key] = (weakref.ref(model, forget), record)
+    return record
