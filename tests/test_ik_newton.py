@@ -302,7 +302,7 @@ def test_a_solve_stopped_at_its_iteration_bound_says_so():
     res = solve_newton(finger, target)
     bound = kern.LM_MAX_ITER + 5 * kern.LM_MAX_ITER_RETRY
     assert res.iterations[0] == bound and res.stopped[0] and not res.converged[0]
-    assert res.message.endswith("1 stopped at an iteration bound).")
+    assert res.message.endswith("1 stopped at an iteration bound; status MAX_ITER 1).")
     easy = solve_newton(finger, finger.fk(finger.couple(0.1, 0.5, 0.6)))
     assert not easy.stopped.any() and "iteration bound" not in easy.message
 

@@ -34,7 +34,7 @@ def batch(finger, n, wild, seed=3):
 
 def assert_same(one, two):
     for name in ("theta", "tip", "residual", "converged", "within_limits", "reachable",
-                 "iterations", "stopped"):
+                 "iterations", "stopped", "status"):
         np.testing.assert_array_equal(getattr(one, name), getattr(two, name), err_msg=name)
     assert one.message == two.message
 

@@ -55,6 +55,7 @@ from ..finger import Finger
 from ..io import Recording
 from ..io.selection import frame_slice
 from ..landmarks import select_landmarks
+from ..tree.finger import finger_records_of
 from .finger_model import (
     BONE_BESIDE,
     COUPLING_WEIGHT,
@@ -264,7 +265,7 @@ def fit_finger(
     data = reg.apply(lm)
     dist = np.median(landmark_distances(data[valid]), axis=0)
 
-    p0 = _start_geometry(start.geometry, dist)
+    p0 = _start_geometry(finger_records_of(start), dist)  # the start's kernel record, its tree's
     shared = SharedParameters(p0, start.alpha, SHARED[model] + LENGTHS, fit_alpha=fit_alpha,
                               rigid=refine_transform, priors=PRIORS[model],
                               prior_weight=prior_weight)

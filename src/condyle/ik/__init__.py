@@ -130,9 +130,10 @@ def solve(model: Finger | Hand, targets: ArrayLike, method: str = "newton",
     -------
     IKResult or HandIKResult
         A finger's: ``theta (..., 4)`` rad, ``tip (..., 3)`` mm, ``residual (...)`` mm,
-        ``converged``, ``within_limits``, ``reachable``, ``iterations`` and a
+        ``converged``, ``within_limits``, ``reachable``, ``iterations``, ``status`` (how
+        each target's solve ended, :class:`~condyle.kernels.status.Status` codes) and a
         one-line ``message``. A hand's: ``q (..., 21)`` rad, ``tips (..., 5, 3)`` mm,
-        ``residual (..., 5)`` mm and the flags per digit.
+        ``residual (..., 5)`` mm and the flags and codes per digit.
 
     Raises
     ------

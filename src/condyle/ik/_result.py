@@ -1,4 +1,14 @@
-"""The result of an inverse-kinematics solve, the same for every method."""
+"""The result of an inverse-kinematics solve, the same for every method.
+
+Every IK result (a finger's :class:`IKResult`, the hand's
+:class:`~condyle.ik.hand.HandIKResult`) says per target how its solve ended, in the
+kernels' :class:`~condyle.kernels.status.Status` codes (:func:`target_status`, the one
+rule): ``COST`` the target reached (residual within ``tol``), ``MAX_ITER`` not reached
+with the solve at its iteration bound (or no solve: a look-up), otherwise the code of a
+solve that came to rest short of it (``FTOL`` where the method does not say which: the
+cost no longer decreases, the nearest pose it can reach). ``converged`` is ``COST``
+within the limits.
+"""
 
 from __future__ import annotations
 
@@ -10,12 +20,66 @@ import numpy as np
 
 from .._words import plural
 from ..kernels import backend, chain
+from ..kernels.status import Status
 from ..results import SolveResult
 
 # Four True booleans (one byte each) read as one 32-bit word, whatever the byte order.
 _ALL_FOUR = 0x01010101
+#: The dtype of the per-target status codes.
+STATUS_DTYPE = np.int8
+#: The code of a solve that came to rest short of its target where the method does not
+#: say which (a bounded solve's minimum of the residual: the cost no longer decreases).
+SHORT = Status.FTOL
 
-__all__ = ["IKResult"]
+__all__ = ["SHORT", "STATUS_DTYPE", "IKResult", "status_counts", "target_status"]
+
+
+def target_status(reached, stopped=None, ended=None, out=None):
+    """Each target's :class:`~condyle.kernels.status.Status` code, the one rule of every
+    IK result.
+
+    Parameters
+    ----------
+    reached : array_like of bool, shape (...)
+        The residual within the result's ``tol``.
+    stopped : array_like of bool, shape (...), optional
+        The solve ran to its iteration bound (None: not traced).
+    ended : array_like of int, broadcastable to (...), optional
+        The code of each target's solve where the method knows it (a look-up, no solve:
+        ``MAX_ITER``); default ``MAX_ITER`` where ``stopped``, else :data:`SHORT`.
+    out : ndarray of int8, shape (...), optional
+        Written in place (a chunk of a result's array).
+
+    Returns
+    -------
+    ndarray of int8, shape (...)
+        ``COST`` where ``reached``; elsewhere ``ended`` (:data:`SHORT` where that is a
+        ``COST`` of the solve's own tolerance, not the result's), or its default.
+
+    Examples
+    --------
+    >>> target_status([True, False, False], stopped=[False, True, False]).tolist()
+    [5, 0, 2]
+    """
+    reached = np.asarray(reached, dtype=bool)
+    if out is None:
+        out = np.empty(reached.shape, dtype=STATUS_DTYPE)
+    if ended is None:
+        out.fill(SHORT)
+        if stopped is not None:
+            np.copyto(out, Status.MAX_ITER, where=np.asarray(stopped, dtype=bool))
+    else:
+        np.copyto(out, np.asarray(ended).astype(STATUS_DTYPE, copy=False), casting="unsafe")
+        np.copyto(out, SHORT, where=out == Status.COST)
+    np.copyto(out, Status.COST, where=reached)
+    return out
+
+
+def status_counts(status):
+    """``"COST 3, FTOL 1"``: how many targets ended with each code (those present, in the
+    codes' order); ``""`` for none."""
+    counts = np.bincount(np.asarray(status, dtype=np.int64).ravel(), minlength=len(Status))
+    return ", ".join(f"{s.name} {int(counts[s])}" for s in Status if counts[s])
 
 
 def _fmt(x):
@@ -24,12 +88,13 @@ def _fmt(x):
 
 class _Inputs(NamedTuple):
     # The per-target inputs of IKResult.build, flat: theta (n, 4), target (n, 3),
-    # iterations (n,), reachable and stopped (n,) or None.
+    # iterations (n,), reachable and stopped (n,) or None, the solves' codes (n,) or None.
     theta: np.ndarray
     target: np.ndarray
     iterations: np.ndarray
     reachable: np.ndarray | None
     stopped: np.ndarray | None
+    ended: np.ndarray | None
 
 
 class _Outputs(NamedTuple):
@@ -41,13 +106,15 @@ class _Outputs(NamedTuple):
     iterations: np.ndarray
     reachable: np.ndarray | None
     stopped: np.ndarray | None
+    status: np.ndarray
 
     @classmethod
     def empty(cls, n, reachable, stopped):
         # Uninitialised: each chunk's pages are first touched by the thread filling it.
         flag = functools.partial(np.empty, n, dtype=bool)
         return cls(np.empty((n, 3)), np.empty(n), flag(), flag(), np.empty(n, dtype=np.int64),
-                   flag() if reachable else None, flag() if stopped else None)
+                   flag() if reachable else None, flag() if stopped else None,
+                   np.empty(n, dtype=STATUS_DTYPE))
 
 
 def _flat(flags, batch):
@@ -68,7 +135,10 @@ def _fill(g, ins, outs, lo, hi, tol, a, b):
     within = outs.within[a:b]
     np.equal(inside.view(np.uint32)[:, 0], _ALL_FOUR, out=within)
     converged = outs.converged[a:b]
-    np.logical_and(residual <= tol, within, out=converged)
+    reached = residual <= tol
+    np.logical_and(reached, within, out=converged)
+    target_status(reached, None if ins.stopped is None else ins.stopped[a:b],
+                  None if ins.ended is None else ins.ended[a:b], out=outs.status[a:b])
     outs.iterations[a:b] = ins.iterations[a:b]
     if outs.reachable is not None:
         np.logical_or(ins.reachable[a:b], converged, out=outs.reachable[a:b])
@@ -115,6 +185,16 @@ class IKResult(SolveResult):
     stopped : ndarray of bool, shape (...), or None
         The solve that gave the returned angles ran to its iteration bound
         without reaching the target (None where the method does not say).
+    status : ndarray of int8, shape (...)
+        How each target's solve ended, a :class:`~condyle.kernels.status.Status`
+        code (:func:`target_status`): ``COST`` (5) the residual within ``tol``,
+        ``MAX_ITER`` (0) not reached with the solve at its iteration bound (``stopped``;
+        ``pcl`` without ``refine``: a look-up, no solve), else the code of a solve that
+        came to rest short of the target (``optimize``: its trajectory's; the others
+        ``FTOL`` (2), the nearest pose they reach, ``reachable`` saying whether the
+        target is reachable outside the limits). ``converged`` is ``status == COST``
+        within the limits, and ``success`` every target converged. Computed from the
+        other fields when not given.
     """
 
     theta: np.ndarray
@@ -129,14 +209,18 @@ class IKResult(SolveResult):
     tol: float
     message: str = ""
     stopped: np.ndarray | None = None
+    status: np.ndarray | None = None
 
     def __post_init__(self):
+        if self.status is None:
+            object.__setattr__(self, "status", target_status(
+                np.asarray(self.residual) <= self.tol, self.stopped))
         if not self.message:
             object.__setattr__(self, "message", self._message())
 
     @classmethod
     def build(cls, finger, theta, target, *, limits, method, tol, iterations, reachable=None,
-              stopped=None, workers=None):
+              stopped=None, ended=None, geometry=None, workers=None):
         """Assemble a result from angles: computes tips, residuals and flags.
 
         Parameters
@@ -151,6 +235,12 @@ class IKResult(SolveResult):
             Joint limits, rad.
         iterations, reachable, stopped : array_like, shape (...)
             Per target: iterations (int), reachable and stopped (bool, or None).
+        ended : array_like of int, broadcastable to (...), optional
+            The :class:`~condyle.kernels.status.Status` code of each target's solve,
+            where the method knows it (:func:`target_status`).
+        geometry : Geometry, optional
+            The finger's kernel record, as the solve read it from the finger's tree
+            (:func:`condyle.tree.finger.finger_records_of`); default ``finger.geometry``.
         workers : int, optional
             Threads sharing a large batch (chunks of ``backend.CHUNK`` targets);
             default every core this process may use.
@@ -163,9 +253,11 @@ class IKResult(SolveResult):
         ins = _Inputs(np.ascontiguousarray(theta.reshape(n, 4)),
                       np.broadcast_to(target, (*batch, 3)).reshape(n, 3),
                       np.broadcast_to(np.asarray(iterations, dtype=np.int64), batch).reshape(n),
-                      _flat(reachable, batch), _flat(stopped, batch))
+                      _flat(reachable, batch), _flat(stopped, batch),
+                      None if ended is None else np.broadcast_to(
+                          np.asarray(ended, dtype=STATUS_DTYPE), batch).reshape(n))
         lo, hi = np.ascontiguousarray(limits[:, 0]), np.ascontiguousarray(limits[:, 1])
-        g = finger.geometry
+        g = finger.geometry if geometry is None else geometry
         # One pass per chunk, on the workers: the chunk's tips, residuals and flags while
         # its rows are in cache (each a pure function of its row: the same bits whatever
         # the chunks or the threads).
@@ -180,7 +272,7 @@ class IKResult(SolveResult):
         residual, converged, within, reachable, stopped = flags
         return cls(theta, outs.tip.reshape(*batch, 3), target, residual, converged, within,
                    reachable, outs.iterations.reshape(batch), method, float(tol),
-                   stopped=stopped)
+                   stopped=stopped, status=outs.status.reshape(batch))
 
     # ------------------------------------------------------------------ summaries
     # success, rms and to_dict() are SolveResult's.
@@ -212,7 +304,7 @@ class IKResult(SolveResult):
             text += f"; {bad} poses outside the limits"
         if self.stopped is not None and self.stopped.any():
             text += f"; {int(np.count_nonzero(self.stopped))} stopped at an iteration bound"
-        return text + ")."
+        return text + f"; status {status_counts(self.status)})."
 
     def summary(self):
         """A paragraph for people: counts, residuals and the limits.

@@ -26,7 +26,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._validation import CondyleError, as_finite_array
+from ..kernels.status import Status
 from ..results import SolveResult
+from ._result import STATUS_DTYPE, status_counts, target_status
 from .newton import DEFAULT_TOL, solve_newton
 from .path import MAX_JUMP, solve_path
 
@@ -68,6 +70,9 @@ class HandIKResult(SolveResult):
     message : str
     hand : Hand
         The hand solved (``angles`` are its anatomical angles of ``q``).
+    status : ndarray of int8, shape (..., 5)
+        Per digit, how its solve ended, by :class:`~condyle.ik.IKResult`'s rule (``MAX_ITER``
+        too for a digit with no landmark seen): ``converged`` is ``COST`` within the limits.
     """
 
     q: np.ndarray
@@ -79,6 +84,7 @@ class HandIKResult(SolveResult):
     tol: float
     message: str
     hand: object = field(default=None, kw_only=True)
+    status: np.ndarray = field(kw_only=True)
 
     @property
     def angles(self):
@@ -117,8 +123,8 @@ def _local(hand, rec, targets, d):
 
 def _thumb(rec, local, ref):
     """The thumb's states ``(n, 5)`` for tip targets ``local (n, 3)`` in its base frame:
-    near ``ref`` first, then the tip alone from there (the nearest exact solution)."""
-    q = _thumb_solve(rec, local, ref, ref, THUMB_REST_WEIGHT)
+    near ``ref`` first, then the tip alone from there (the nearest exact solution); codes."""
+    q, _ = _thumb_solve(rec, local, ref, ref, THUMB_REST_WEIGHT)
     return _thumb_solve(rec, local, q, ref, 0.0)
 
 
@@ -128,13 +134,13 @@ def _thumb_solve(rec, local, start, ref, weight):
 
     lim = rec.limits[:5]
     n = len(local)
-    q, _, _ = solve_digit(rec.records[0], True, [_THUMB_TIP_FRAME], np.zeros((1, 3)),
-                          local.reshape(n, 1, 3), np.ones((n, 1), dtype=bool), ref,
-                          np.array(start, dtype=float), limits=lim,
-                          penalised=np.ones(5, dtype=bool),
-                          weights=(0.0, weight, THUMB_LIMIT_WEIGHT),
-                          rules=(THUMB_MAX_ITER, *_THUMB_RULES))
-    return np.clip(q, lim[:, 0], lim[:, 1])
+    q, status, _ = solve_digit(rec.records[0], True, [_THUMB_TIP_FRAME], np.zeros((1, 3)),
+                               local.reshape(n, 1, 3), np.ones((n, 1), dtype=bool), ref,
+                               np.array(start, dtype=float), limits=lim,
+                               penalised=np.ones(5, dtype=bool),
+                               weights=(0.0, weight, THUMB_LIMIT_WEIGHT),
+                               rules=(THUMB_MAX_ITER, *_THUMB_RULES))
+    return np.clip(q, lim[:, 0], lim[:, 1]), status
 
 
 #: The thumb's tip frame (condyle.hand.THUMB_FRAME_NAMES), and its solve's rules after
@@ -143,7 +149,7 @@ _THUMB_TIP_FRAME = 9
 _THUMB_RULES = (1e-10, 1e-14, 1e-3, 3.0, 4.0, 1e-9, 1e9, 1e-9, 1e-30)
 
 
-def _result(hand, rec, q, targets, tol, finger_ok, finger_within):
+def _result(hand, rec, q, targets, tol, finger_ok, finger_within, finger_status, thumb_ended):
     tips = hand.fk(q)
     residual = np.linalg.norm(tips - targets, axis=-1)
     lim = rec.limits[:5]
@@ -151,13 +157,15 @@ def _result(hand, rec, q, targets, tol, finger_ok, finger_within):
     within = np.concatenate([thumb_within[..., None], finger_within], axis=-1)
     converged = np.concatenate([(residual[..., 0] <= tol)[..., None], finger_ok], axis=-1)
     converged &= within
+    status = np.concatenate([target_status(residual[..., 0] <= tol, ended=thumb_ended)[..., None],
+                             finger_status], axis=-1)
     n_bad = int((~converged).sum())
     message = ("every digit converged" if n_bad == 0 else
                f"{n_bad} of {converged.size} digit targets not reached within {tol:g} mm "
-               f"(nearest in-limit poses returned)")
+               f"(nearest in-limit poses returned)") + f"; status {status_counts(status)}"
     return HandIKResult(q=q, tips=tips, targets=targets, residual=residual,
                         converged=converged, within_limits=within, tol=tol, message=message,
-                        hand=hand)
+                        hand=hand, status=status)
 
 
 def solve_hand(hand: Hand, targets: ArrayLike, *, landmarks: Sequence[str] | None = None,
@@ -202,19 +210,20 @@ def solve_hand(hand: Hand, targets: ArrayLike, *, landmarks: Sequence[str] | Non
     q0 = None if q0 is None else np.broadcast_to(as_finite_array(q0, "q0", last=(21,)),
                                                  (*batch, 21))
     q = np.zeros((*batch, 21))
-    ok = np.zeros((*batch, 4), dtype=bool)
-    within = np.zeros((*batch, 4), dtype=bool)
+    ok, within = np.zeros((2, *batch, 4), dtype=bool)
+    status = np.zeros((*batch, 4), dtype=STATUS_DTYPE)
     for k, finger in enumerate(hand.fingers):
         cols = slice(5 + 4 * k, 9 + 4 * k)
         res = solve_newton(finger, _local(hand, rec, targets, k + 1),
                            theta0=None if q0 is None else q0[..., cols])
         q[..., cols], ok[..., k], within[..., k] = res.theta, res.converged, res.within_limits
-    _recoupled(hand, rec, q, targets, tol, ok, within)
+        status[..., k] = np.asarray(res.status)
+    _recoupled(hand, rec, q, targets, tol, ok, within, status)
     lim = rec.limits[:5]
     ref = (np.broadcast_to(lim.mean(axis=1), (*batch, 5)) if q0 is None else q0[..., :5])
-    flat = _thumb(rec, _local(hand, rec, targets, 0).reshape(-1, 3), ref.reshape(-1, 5))
+    flat, ended = _thumb(rec, _local(hand, rec, targets, 0).reshape(-1, 3), ref.reshape(-1, 5))
     q[..., :5] = flat.reshape(*batch, 5)
-    return _result(hand, rec, q, targets, tol, ok, within)
+    return _result(hand, rec, q, targets, tol, ok, within, status, ended.reshape(batch))
 
 
 #: The anatomical coupling's weight when a finger's tip solve is moved onto it, mm/rad
@@ -224,8 +233,8 @@ RECOUPLE_WEIGHT = 1e3
 _FINGER_TIP_FRAME = 8
 
 
-def _recoupled(hand, rec, q, targets, tol, ok, within):
-    """Move each finger's solution onto the hand's anatomical coupling, in place.
+def _recoupled(hand, rec, q, targets, tol, ok, within, status):
+    """Move each finger's solution onto the hand's anatomical coupling, in place (and flags).
 
     The finger's Newton IK couples contact angles (the paper's form, :class:`Finger`);
     a hand coupling bone angles takes that solution as the start of a damped least
@@ -242,17 +251,18 @@ def _recoupled(hand, rec, q, targets, tol, ok, within):
         local = _local(hand, rec, targets, k + 1).reshape(-1, 1, 3)
         start = q[..., cols].reshape(-1, 4)
         lim = rec.limits[cols]
-        x, _, _ = solve_digit(rec.records[k + 1], False, [_FINGER_TIP_FRAME], np.zeros((1, 3)),
-                              local, np.ones((len(local), 1), dtype=bool), start, start,
-                              coupling=rec.couplings[k], limits=lim,
-                              penalised=np.ones(4, dtype=bool),
-                              weights=(RECOUPLE_WEIGHT, 0.0, THUMB_LIMIT_WEIGHT),
-                              rules=(THUMB_MAX_ITER, *_THUMB_RULES))
+        x, ended, _ = solve_digit(
+            rec.records[k + 1], False, [_FINGER_TIP_FRAME], np.zeros((1, 3)), local,
+            np.ones((len(local), 1), dtype=bool), start, start, coupling=rec.couplings[k],
+            limits=lim, penalised=np.ones(4, dtype=bool),
+            weights=(RECOUPLE_WEIGHT, 0.0, THUMB_LIMIT_WEIGHT),
+            rules=(THUMB_MAX_ITER, *_THUMB_RULES))
         x = np.clip(x, lim[:, 0], lim[:, 1])
         tip = finger.fk(x)
         q[..., cols] = x.reshape(*batch, 4)
         ok[..., k] = (np.linalg.norm(tip - local[:, 0], axis=-1) <= tol).reshape(batch)
         within[..., k] = finger.within_limits(x).reshape(batch)
+        status[..., k] = target_status(ok[..., k], ended=ended.reshape(batch))
 
 
 def solve_hand_path(hand: Hand, targets: ArrayLike, q0: ArrayLike | None = None, *,
@@ -278,23 +288,24 @@ def solve_hand_path(hand: Hand, targets: ArrayLike, q0: ArrayLike | None = None,
     n = targets.shape[0]
     q0 = None if q0 is None else as_finite_array(q0, "q0", last=(21,))
     q = np.zeros((n, 21))
-    ok = np.zeros((n, 4), dtype=bool)
-    within = np.zeros((n, 4), dtype=bool)
+    ok, within = np.zeros((2, n, 4), dtype=bool)
+    status = np.zeros((n, 4), dtype=STATUS_DTYPE)
     for k, finger in enumerate(hand.fingers):
         cols = slice(5 + 4 * k, 9 + 4 * k)
         res = solve_path(finger, _local(hand, rec, targets, k + 1),
                          theta0=None if q0 is None else q0[cols],
                          max_jump=MAX_JUMP if max_jump is None else max_jump)
         q[:, cols], ok[:, k], within[:, k] = res.theta, res.converged, res.within_limits
-    _recoupled(hand, rec, q, targets, tol, ok, within)
+        status[:, k] = np.asarray(res.status)
+    _recoupled(hand, rec, q, targets, tol, ok, within, status)
     local = _local(hand, rec, targets, 0)
     first = rec.limits[:5].mean(axis=1) if q0 is None else q0[:5]
-    qt = _thumb(rec, local, np.tile(first, (n, 1)))
+    qt, ended = _thumb(rec, local, np.tile(first, (n, 1)))
     for _ in range(PATH_PASSES):
         ref = np.vstack([first, qt[:-1]])
-        qt = _thumb(rec, local, ref)
+        qt, ended = _thumb(rec, local, ref)
     q[:, :5] = qt
-    return _result(hand, rec, q, targets, tol, ok, within)
+    return _result(hand, rec, q, targets, tol, ok, within, status, ended)
 
 
 #: Passes of the thumb's path solve, each from the previous pass's predecessors.
@@ -356,11 +367,12 @@ def _landmark_spec(names):
 
 def _landmark_passes(hand, rec, spec, targets, seen, ref, start):
     """Every digit's angles for landmark targets ``(n, k, 3)``, from ``start (n, 21)``
-    (``rec`` the hand's records)."""
+    (``rec`` the hand's records), and the codes ``(n, 5)`` (no landmark seen: MAX_ITER)."""
     # lazy: kernels.hand_markers: 2 more modules, loaded only when this runs
     from ..kernels.hand_markers import solve_digit
 
     q = start.copy()
+    codes = np.full((len(q), 5), Status.MAX_ITER, dtype=STATUS_DTYPE)
     for d in range(5):
         idx = [k for k, (digit, _) in enumerate(spec) if digit == d]
         if not idx:
@@ -372,7 +384,7 @@ def _landmark_passes(hand, rec, spec, targets, seen, ref, start):
         # Near the reference first, then the landmarks alone from there: of poses that
         # fit equally, the one nearest the reference, unbiased by the pull.
         for weight in (LANDMARK_REST_WEIGHT, 0.0):
-            x, _, _ = solve_digit(
+            x, ended, _ = solve_digit(
                 rec.records[d], d == 0, [spec[k][1] for k in idx], np.zeros((len(idx), 3)), local,
                 seen[:, idx], ref[:, cols], x,
                 coupling=None if d == 0 else rec.couplings[d - 1], limits=lim,
@@ -380,7 +392,8 @@ def _landmark_passes(hand, rec, spec, targets, seen, ref, start):
                 weights=(LANDMARK_COUPLING_WEIGHT, weight, LANDMARK_LIMIT_WEIGHT),
                 rules=(LANDMARK_MAX_ITER, *_THUMB_RULES))
         q[:, cols] = np.clip(x, lim[:, 0], lim[:, 1])
-    return q
+        codes[:, d] = np.where(seen[:, idx].any(axis=1), ended, Status.MAX_ITER)
+    return q, codes
 
 
 def solve_hand_landmarks(hand: Hand, targets: ArrayLike, landmarks: Sequence[str], *,
@@ -458,11 +471,11 @@ def solve_hand_landmarks(hand: Hand, targets: ArrayLike, landmarks: Sequence[str
     ref = (np.broadcast_to(rec.limits.mean(axis=1), (n, 21)) if q0 is None else
            np.broadcast_to(as_finite_array(q0, "q0", last=(21,)), (*batch, 21)).reshape(n, 21))
     ref = np.array(ref, dtype=float)
-    q = _landmark_passes(hand, rec, spec, flat, seen_f, ref, ref)
+    q, ended = _landmark_passes(hand, rec, spec, flat, seen_f, ref, ref)
     if path:
         for _ in range(PATH_PASSES):
             prev = np.vstack([ref[:1], q[:-1]])
-            q = _landmark_passes(hand, rec, spec, flat, seen_f, prev, prev)
+            q, ended = _landmark_passes(hand, rec, spec, flat, seen_f, prev, prev)
     q = q.reshape(*batch, 21)
     points = hand.points(q, list(landmarks))
     residual = np.where(seen, np.linalg.norm(points - np.nan_to_num(targets), axis=-1), np.nan)
@@ -471,13 +484,17 @@ def solve_hand_landmarks(hand: Hand, targets: ArrayLike, landmarks: Sequence[str
     inside = (q >= lim[:, 0]) & (q <= lim[:, 1])
     within = np.stack([inside[..., :5].all(axis=-1)] + [
         inside[..., 1 + 4 * d:5 + 4 * d].all(axis=-1) for d in range(1, 5)], axis=-1)
-    ok = np.stack([np.all(np.where(seen[..., digit == d], residual[..., digit == d] <= tol,
-                                   True), axis=-1) & np.any(seen[..., digit == d], axis=-1)
-                   for d in range(5)], axis=-1) & within
+    reached = np.stack([np.all(np.where(seen[..., digit == d], residual[..., digit == d] <= tol,
+                                        True), axis=-1) & np.any(seen[..., digit == d], axis=-1)
+                        for d in range(5)], axis=-1)
+    ok = reached & within
+    status = target_status(reached, ended=ended.reshape(*batch, 5))
     n_bad = int((~ok).sum())
     message = ("every digit converged" if n_bad == 0 else
                f"{n_bad} of {ok.size} digits not within {tol:g} mm of their landmarks or "
-               f"without one seen (nearest in-limit poses returned)")
+               f"without one seen (nearest in-limit poses returned)"
+               ) + f"; status {status_counts(status)}"
     return LandmarkIKResult(q=q, tips=hand.fk(q), landmarks=tuple(landmarks), points=points,
                             targets=targets, seen=seen, residual=residual, converged=ok,
-                            within_limits=within, tol=tol, message=message, hand=hand)
+                            within_limits=within, tol=tol, message=message, hand=hand,
+                            status=status)

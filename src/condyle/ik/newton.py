@@ -47,6 +47,7 @@ import numpy as np
 
 from .._validation import as_positive
 from ..kernels import ik as kern
+from ..tree.finger import finger_records_of
 from . import engine
 from ._result import IKResult
 from .arguments import as_theta0, check_targets, resolve_finger
@@ -90,7 +91,7 @@ def theta1_from_target(finger: Finger, targets: ArrayLike) -> tuple[np.ndarray, 
     """
     finger = resolve_finger(finger, None, None)
     targets = check_targets(targets)
-    geom = finger.geometry
+    geom = finger_records_of(finger)
     t, Z = engine.theta1_roots(geom, targets, kern.ROOT_TOL)
     return np.asarray(t), np.asarray(Z)
 
@@ -144,8 +145,9 @@ def solve_newton(finger: Finger, targets: ArrayLike, *, theta0: ArrayLike | None
     -------
     IKResult
         ``theta (..., 4)`` rad with ``theta4 = theta3 / alpha``, the tips,
-        residuals, flags and ``reachable`` (an exact solution exists, the
-        limits ignored).
+        residuals, flags, ``reachable`` (an exact solution exists, the
+        limits ignored) and ``status`` (``COST`` reached, ``MAX_ITER`` the solve
+        at its iteration bound, ``FTOL`` at rest short of the target).
 
     Examples
     --------
@@ -158,6 +160,9 @@ def solve_newton(finger: Finger, targets: ArrayLike, *, theta0: ArrayLike | None
     >>> res = solve_newton(finger, [[0.0, 0.0, 150.0]])   # 57.5 mm too far
     >>> res.converged, res.reachable, np.round(res.residual, 6)
     (array([False]), array([False]), array([57.5]))
+    >>> from condyle.kernels.status import Status
+    >>> res.status, Status(res.status[0]).name
+    (array([2], dtype=int8), 'FTOL')
     >>> res = solve_newton(condyle.Finger.paper(), [[0.0, 40.0, 60.0]])  # needs theta2 < 0
     >>> res.converged, res.reachable, np.round(res.residual, 3)
     (array([False]), array([ True]), array([5.219]))
@@ -175,11 +180,12 @@ def solve_newton(finger: Finger, targets: ArrayLike, *, theta0: ArrayLike | None
     >>> np.round(np.degrees(res.theta[:2]), 2), bool(res.converged), bool(res.residual < 1e-9)
     (array([13.39, 11.45]), True, True)
     """
-    finger = resolve_finger(finger, alpha, limits)
+    # The kernels' record from the tree of the caller's finger (checked first): an override
+    # of alpha or the limits leaves the geometry, and that finger's record is the one kept.
+    finger, geom = resolve_finger(finger, alpha, limits), finger_records_of(finger)
     targets = check_targets(targets, workers=workers)
     tol = as_positive(tol, "tol")
     numba = engine.use_numba(backend, int(np.prod(targets.shape[:-1])))
-    geom = finger.geometry
     batch = targets.shape[:-1]
     flat = np.ascontiguousarray(targets.reshape(-1, 3))
     box = finger.coupled_limits if respect_limits else EXTENDED_LIMITS.copy()
@@ -191,4 +197,4 @@ def solve_newton(finger: Finger, targets: ArrayLike, *, theta0: ArrayLike | None
     return IKResult.build(finger, theta.reshape(*batch, 4), targets, limits=finger.limits,
                           method="newton", tol=tol, iterations=iters.reshape(batch),
                           reachable=reachable.reshape(batch), stopped=stopped.reshape(batch),
-                          workers=workers)
+                          geometry=geom, workers=workers)

@@ -34,6 +34,7 @@ from scipy.linalg import LinAlgError, solveh_banded
 from .._validation import CondyleError, as_angles, as_positive
 from ..kernels import chain
 from ..kernels.lm_large import LargeRules, Status, damped_diagonal, scaled_gradient, solve_large
+from ..tree.finger import finger_records_of
 from . import engine
 from ._result import IKResult
 from .arguments import check_targets, resolve_finger
@@ -246,8 +247,9 @@ def solve_optimize(finger: Finger, targets: ArrayLike, *, r: float = DEFAULT_R,
     -------
     IKResult
         ``iterations`` is the solver's iteration count (trial steps) for each
-        point's trajectory; ``reachable`` is None (not checked); the message ends
-        with how the solves stopped.
+        point's trajectory, ``status`` its trajectory's solve's code where the point
+        is not reached (``COST`` where it is); ``reachable`` is None (not checked); the
+        message ends with how the solves stopped.
 
     Examples
     --------
@@ -259,7 +261,9 @@ def solve_optimize(finger: Finger, targets: ArrayLike, *, r: float = DEFAULT_R,
     >>> bool(np.abs(np.diff(res.theta, 2, axis=0)).max() < 1e-2)   # smooth joint paths
     True
     """
-    finger = resolve_finger(finger, alpha, limits)
+    # The kernels' record from the tree of the caller's finger (checked first): an override
+    # of alpha or the limits leaves the geometry, and that finger's record is the one kept.
+    finger, geom = resolve_finger(finger, alpha, limits), finger_records_of(finger)
     targets = check_targets(targets)
     r = as_positive(r, "r", allow_zero=True)
     smooth = as_positive(smooth, "smooth", allow_zero=True)
@@ -268,13 +272,13 @@ def solve_optimize(finger: Finger, targets: ArrayLike, *, r: float = DEFAULT_R,
         raise CondyleError(f"Expected `max_iter` to be a positive integer, got {max_iter!r}.")
     if targets.size == 0:
         return IKResult.build(finger, np.zeros((*targets.shape[:-1], 4)), targets,
-                              limits=finger.limits, method="optimize", tol=tol, iterations=0)
+                              limits=finger.limits, method="optimize", tol=tol, iterations=0,
+                              geometry=geom)
     paths = targets[None] if targets.ndim == 1 else targets
     batch = paths.shape[:-2]
     paths = paths.reshape(-1, *paths.shape[-2:])
     n = paths.shape[1]
     lim = finger.limits
-    geom = finger.geometry
     if theta0 is None:
         # Each point's root-finding solve (solve_newton's, on every core).
         flat = np.ascontiguousarray(paths.reshape(-1, 3))
@@ -308,11 +312,14 @@ def solve_optimize(finger: Finger, targets: ArrayLike, *, r: float = DEFAULT_R,
     shape = targets.shape[:-1]
     theta = out.reshape(*shape, 4)
     iterations = np.broadcast_to(iters.reshape(*batch, 1), (*batch, n)).reshape(shape)
+    # Each point's solve is its trajectory's: its code, and its bound.
+    ended = np.broadcast_to(np.array(statuses, dtype=np.int8).reshape(*batch, 1),
+                            (*batch, n)).reshape(shape)
     res = IKResult.build(finger, theta, targets, limits=lim, method="optimize", tol=tol,
-                         iterations=iterations)
+                         iterations=iterations, ended=ended, geometry=geom)
     bound = statuses.count(Status.MAX_ITER)
     note = (f" Solver: {len(statuses) - bound} of {len(statuses)} trajectories converged"
             + (f", {bound} stopped at max_iter={max_iter}" if bound else "") + ".")
     return IKResult(res.theta, res.tip, res.target, res.residual, res.converged,
                     res.within_limits, None, res.iterations, "optimize", res.tol,
-                    res.message + note)
+                    res.message + note, status=res.status)

@@ -41,7 +41,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._validation import CondyleError, as_angles, as_positive
+from ..kernels import chain
 from ..kernels import ik as kern
+from ..tree.finger import finger_records_of
 from . import engine
 from ._result import IKResult
 from .arguments import check_targets, resolve_finger
@@ -143,18 +145,18 @@ def _steps(theta, prev):
     return np.linalg.norm(np.diff(theta, axis=0, prepend=prev[None]), axis=1)
 
 
-def _rebranch(finger, sub, theta, box, tol, max_jump, max_passes, numba):
+def _rebranch(finger, geom, sub, theta, box, tol, max_jump, max_passes, numba):
     """Steps 3-5 of the module's notes on a window of the path.
 
-    ``sub (m, 3)`` are the window's targets, ``theta (m + 1, 4)`` its
-    predecessor's pose and the points' own solutions. Returns the chosen poses
-    ``(m, 4)``, the extra iterations ``(m,)`` and how many points moved.
+    ``geom`` is the finger's kernel record, ``sub (m, 3)`` the window's targets,
+    ``theta (m + 1, 4)`` its predecessor's pose and the points' own solutions. Returns the
+    chosen poses ``(m, 4)``, the extra iterations ``(m,)`` and how many points moved.
     """
-    alpha, geom = finger.alpha, finger.geometry
+    alpha = finger.alpha
     tables = start_tables(geom, alpha)
     sub = np.ascontiguousarray(sub)
     prev, own = theta[0], theta[1:]
-    own_err = np.linalg.norm(finger.fk(own) - sub, axis=-1)
+    own_err = np.linalg.norm(chain.fingertip(geom, own, "auto", None) - sub, axis=-1)
     guess = engine.guess_start(theta[:-1], box)
     cand, err, iters, _ = engine.candidates(geom, alpha, sub, own[:, :3], own_err, guess, box,
                                             tables, numba)
@@ -254,7 +256,9 @@ def solve_path(finger: Finger, targets: ArrayLike, theta0: ArrayLike | None = No
     >>> worst_step(res.theta), bool(np.abs(res.theta - truth).max() < 1e-9), res.success
     (0, True, True)
     """
-    finger = resolve_finger(finger, alpha, limits)
+    # The kernels' record from the tree of the caller's finger (checked first): an override
+    # of alpha or the limits leaves the geometry, and that finger's record is the one kept.
+    finger, geom = resolve_finger(finger, alpha, limits), finger_records_of(finger)
     targets = check_targets(targets)
     if targets.ndim != 2:
         raise CondyleError(
@@ -275,7 +279,6 @@ def solve_path(finger: Finger, targets: ArrayLike, theta0: ArrayLike | None = No
         )
     tol = as_positive(tol, "tol")
     n = targets.shape[0]
-    geom = finger.geometry
     box = finger.coupled_limits if respect_limits else engine.EXTENDED_LIMITS.copy()
     tables = start_tables(geom, finger.alpha)
     options: dict[str, Any] = {"limits": finger.limits, "respect_limits": respect_limits}
@@ -296,14 +299,14 @@ def solve_path(finger: Finger, targets: ArrayLike, theta0: ArrayLike | None = No
     if jumps.any():
         # The window: from the first jump to the end; its predecessor stays.
         f = int(np.argmax(jumps))
-        theta[f:], it, moved = _rebranch(finger, targets[f:], theta[f - 1:], box, tol,
+        theta[f:], it, moved = _rebranch(finger, geom, targets[f:], theta[f - 1:], box, tol,
                                          max_jump, max_passes, engine.use_numba(backend))
         iters[f:] += it
     out = IKResult.build(finger, theta, targets, limits=finger.limits, method="newton",
-                         tol=tol, iterations=iters, reachable=reachable)
+                         tol=tol, iterations=iters, reachable=reachable, geometry=geom)
     left = int(np.count_nonzero(_steps(theta, theta[0]) > max_jump)) if n else 0
     note = (f" Path: {moved} of {n} points moved onto their predecessor's branch, "
             f"{left} jumps > {np.degrees(max_jump):.3g} degrees left.")
     return IKResult(out.theta, out.tip, out.target, out.residual, out.converged,
                     out.within_limits, out.reachable, out.iterations, out.method, out.tol,
-                    out.message + note)
+                    out.message + note, status=out.status)

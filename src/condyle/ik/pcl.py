@@ -29,7 +29,9 @@ from .._validation import (
     as_positive,
 )
 from ..kernels import ik as kern
+from ..kernels.status import Status
 from ..tables import atomic_write
+from ..tree.finger import finger_records_of
 from ..workspace import PAPER_N_SAMPLES, Workspace, sample_workspace
 from . import engine
 from ._result import IKResult
@@ -309,7 +311,9 @@ def solve_pcl(finger: Finger, targets: ArrayLike, *, n_samples: int = PAPER_N_SA
     >>> res.success, bool(res.residual.max() < 1e-9)
     (True, True)
     """
-    finger = resolve_finger(finger, alpha, limits)
+    # The kernels' record from the tree of the caller's finger (checked first): an override
+    # of alpha or the limits leaves the geometry, and that finger's record is the one kept.
+    finger, geom = resolve_finger(finger, alpha, limits), finger_records_of(finger)
     targets = check_targets(targets)
     tol = as_positive(tol, "tol")
     batch = targets.shape[:-1]
@@ -326,11 +330,11 @@ def solve_pcl(finger: Finger, targets: ArrayLike, *, n_samples: int = PAPER_N_SA
         raise CondyleError("The point cloud was built for another finger (its parameters, "
                            "alpha or limits differ); build one with PointCloud.build(finger).")
     theta, _, _ = cloud.query(targets, workers=workers)
-    if not refine:
+    if not refine:  # a look-up, no solve: a target not reached is not done (MAX_ITER)
         return IKResult.build(finger, theta, targets, limits=finger.limits, method="pcl",
-                              tol=tol, iterations=np.zeros(batch, dtype=np.int64))
+                              tol=tol, iterations=np.zeros(batch, dtype=np.int64),
+                              ended=Status.MAX_ITER, geometry=geom)
     use_numba = engine.use_numba(backend)
-    geom = finger.geometry
     flat = np.ascontiguousarray(targets.reshape(-1, 3))
     start = np.ascontiguousarray(theta.reshape(-1, 4)[:, :3])
     box = finger.coupled_limits
@@ -363,4 +367,4 @@ def solve_pcl(finger: Finger, targets: ArrayLike, *, n_samples: int = PAPER_N_SA
     out = np.concatenate([th3, th3[:, 2:3] / finger.alpha], axis=1)
     return IKResult.build(finger, out.reshape(*batch, 4), targets, limits=finger.limits,
                           method="pcl", tol=tol, iterations=iters.reshape(batch),
-                          reachable=reachable.reshape(batch))
+                          reachable=reachable.reshape(batch), geometry=geom)

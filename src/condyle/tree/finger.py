@@ -151,10 +151,10 @@ def finger_records_of(model: Finger | KinematicTree) -> Geometry:
 
     What the finger's solvers read (:mod:`condyle.ik`'s methods and their results, the
     finger fit's start), as the hand's read :func:`condyle.hand.tree.hand_records_of`. A
-    tree costs some 0.6 ms to build: each model's record is kept while the model lives
-    (found by identity, not by the Finger's value equality, whose hash alone costs some
-    20 us), so a solve a call builds a finger's tree once, and a hand's four fingers each
-    once.
+    tree costs a millisecond or so to build: each model's record is kept while the model
+    lives (found by identity, not by the Finger's value equality, whose hash packs its
+    parameters and limits), so solves a call build a finger's tree once, and a hand's four
+    fingers each once.
 
     Parameters
     ----------
