@@ -30,6 +30,9 @@ STATUS_DTYPE = np.int8
 #: The code of a solve that came to rest short of its target where the method does not
 #: say which (a bounded solve's minimum of the residual: the cost no longer decreases).
 SHORT = Status.FTOL
+# The codes as plain ints, and the names, for the per-target arrays and the messages.
+_COST, _MAX_ITER, _SHORT = int(Status.COST), int(Status.MAX_ITER), int(SHORT)
+_NAMES = tuple(s.name for s in Status)
 
 __all__ = ["SHORT", "STATUS_DTYPE", "IKResult", "status_counts", "target_status"]
 
@@ -61,25 +64,27 @@ def target_status(reached, stopped=None, ended=None, out=None):
     >>> target_status([True, False, False], stopped=[False, True, False]).tolist()
     [5, 0, 2]
     """
+    # Boolean-index assignments: the cheapest numpy writes, for one target as for a chunk.
     reached = np.asarray(reached, dtype=bool)
     if out is None:
         out = np.empty(reached.shape, dtype=STATUS_DTYPE)
     if ended is None:
-        out.fill(SHORT)
+        out.fill(_SHORT)
         if stopped is not None:
-            np.copyto(out, Status.MAX_ITER, where=np.asarray(stopped, dtype=bool))
+            out[np.asarray(stopped, dtype=bool)] = _MAX_ITER
     else:
-        np.copyto(out, np.asarray(ended).astype(STATUS_DTYPE, copy=False), casting="unsafe")
-        np.copyto(out, SHORT, where=out == Status.COST)
-    np.copyto(out, Status.COST, where=reached)
+        out[...] = ended
+        out[out == _COST] = _SHORT
+    out[reached] = _COST
     return out
 
 
 def status_counts(status):
     """``"COST 3, FTOL 1"``: how many targets ended with each code (those present, in the
     codes' order); ``""`` for none."""
-    counts = np.bincount(np.asarray(status, dtype=np.int64).ravel(), minlength=len(Status))
-    return ", ".join(f"{s.name} {int(counts[s])}" for s in Status if counts[s])
+    counts = np.bincount(np.asarray(status).ravel().astype(np.intp), minlength=len(_NAMES))
+    return ", ".join(f"{name} {k}" for name, k in zip(_NAMES, counts.tolist(), strict=True)
+                     if k)
 
 
 def _fmt(x):
@@ -292,9 +297,12 @@ class IKResult(SolveResult):
         n = self.converged.size
         if n == 0:
             return f"{self.method}: no targets."
+        # The mean as np.mean computes it (the same sum, then / n), without its wrapper's
+        # few microseconds: a result of one target is some 100 us, its message a quarter.
+        mean = float(np.add.reduce(self.residual, axis=None)) / n
         text = (f"{self.method}: {self.n_converged} of {n} targets converged "
                 f"(residual max {_fmt(float(self.residual.max()))} mm, "
-                f"mean {_fmt(float(self.residual.mean()))} mm")
+                f"mean {_fmt(mean)} mm")
         if self.reachable is not None:
             out = int(np.count_nonzero(self.outside_limits))
             never = int(np.count_nonzero(~self.reachable))
