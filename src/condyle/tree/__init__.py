@@ -4,7 +4,8 @@
   freedom, couplings and landmarks;
 * :mod:`~condyle.tree.kinematics`: ``fk``, ``points``, ``landmarks``, ``jacobian`` over a
   tree (loaded on first use: it loads the thumb's kernels);
-* :mod:`~condyle.tree.finger`: a finger's tree; the hand's is :mod:`condyle.hand.tree`;
+* :mod:`~condyle.tree.finger`: a finger's tree, and its kernel record (``finger_records_of``);
+  the hand's are :mod:`condyle.hand.tree`;
 * :mod:`~condyle.tree.build`: ``as_tree(model)``, either model's tree (loaded on first
   use: it loads the hand).
 """
