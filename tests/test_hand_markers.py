@@ -199,6 +199,29 @@ def test_the_digit_is_told_by_its_angles_count(hand):
                                  penalised=np.ones(5, bool), weights=(1.0, 1.0, 1.0))
 
 
+@pytest.mark.skipif(not hand_markers.backend.HAVE_NUMBA, reason="numba is not installed")
+def test_read_only_inputs_compile_no_second_signature(hand, rng):
+    # The hand's records (its couplings, its limits) are read-only, which numba types
+    # apart: taken as they are, a first fit compiled the solve loop twice.
+    record, thumb, frames, cols = _digit(hand, 2)
+    q = rng.uniform(0.1, 0.5, (3, 4))
+    off = rng.normal(0.0, 6.0, (len(frames), 3))
+
+    def call(read_only):
+        args = [np.array(frames), off.copy(), q.copy(), hand.limits[cols].copy(),
+                np.ones(4, bool), np.array([1.0, 5.0, 8.0, 5.0, 8.0])]
+        for a in args:
+            a.setflags(write=not read_only)
+        fr, o, x, lim, pen, cpl = args
+        targets = hand_markers.digit_points(record, thumb, fr, o, x)[0]
+        hand_markers.solve_digit(record, thumb, fr, o, targets, np.ones((3, len(fr)), bool),
+                                 x, x, coupling=cpl, limits=lim, penalised=pen,
+                                 weights=(1.0, 1.0, 1.0))
+        return [list(loop.signatures) for loop in hand_markers._LOOPS]
+
+    assert call(read_only=True) == call(read_only=False)
+
+
 def test_compile_ahead_compiles_the_loops_beside(hand, monkeypatch):
     from condyle.kernels import backend
 

@@ -240,9 +240,20 @@ def _digit(record, thumb, m):
     return chain.pack(spatial.pack_thumb(record) if thumb else record)
 
 
+def _own(a, dtype=float):
+    """``a`` as the one layout the compiled loops are typed on: C-contiguous, writable.
+
+    A read-only array (the hand's records, its couplings and limits, are) is another
+    type to numba: the loop would compile again for it, as long as the first time (on the
+    hand recording's first fit, 22 s of CPU). A copy only where needed.
+    """
+    a = np.ascontiguousarray(a, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
+
+
 def _points_args(frames, offsets):
-    fr = np.ascontiguousarray(frames, dtype=np.int64)
-    off = np.ascontiguousarray(offsets, dtype=float).reshape(len(fr), 3)
+    fr = _own(frames, np.int64)
+    off = _own(offsets).reshape(len(fr), 3)
     if len(fr) > MAX_POINTS:
         raise ValueError(f"at most {MAX_POINTS} points a digit")
     return fr, off
@@ -273,7 +284,7 @@ def digit_points(record, thumb, frames, offsets, q, workers=1):
     jac : ndarray, shape (n, k, 3, m)
         ``d p / d q``, mm/rad.
     """
-    q = np.ascontiguousarray(q, dtype=float)
+    q = _own(q)
     g, loop = _digit(record, thumb, q.shape[1]), _points_loop
     fr, off = _points_args(frames, offsets)
     _wait(loop)
@@ -324,10 +335,10 @@ def solve_digit(record, thumb, frames, offsets, targets, seen, prior, x0, *, cou
                            np.asarray(prior, float).reshape(n, -1)], axis=1)
     status, iters = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     lim = np.asarray(limits, dtype=float)
-    lo, hi = np.ascontiguousarray(lim[:, 0]), np.ascontiguousarray(lim[:, 1])
-    pen = np.asarray(penalised, dtype=float)
+    lo, hi = _own(lim[:, 0]), _own(lim[:, 1])
+    pen = _own(penalised)
     wc, wp, wl = (float(w) for w in weights)
-    cpl = np.ones(5) if coupling is None else np.ascontiguousarray(coupling, dtype=float)
+    cpl = np.ones(5) if coupling is None else _own(coupling)
     rules = tuple(float(v) for v in rules)
     backend.run_chunks(lambda a, z: loop(g, fr, off, cpl, lo, hi, pen, wc, wp, wl,
                                          data, x, status, iters, rules, a, z),
