@@ -77,7 +77,7 @@ def _exp_resjac(params, data, x, r, J):
         J[k, 1] = x[0] * t * e
 
 
-def _compiled_batch(bounded, m=None):
+def _compiled_batch(bounded, m=None, inline=True):
     import numba
 
     from condyle.kernels import lm
@@ -85,7 +85,8 @@ def _compiled_batch(bounded, m=None):
 
     b = compiled()
     entry = numba.njit
-    solve = lm.make_solver(b.jit(_exp_resjac), m, rows=None, bounded=bounded, backend=b)
+    solve = lm.make_solver(b.jit(_exp_resjac), m, rows=None, bounded=bounded, backend=b,
+                           inline=inline)
 
     if bounded:
         @entry
@@ -146,6 +147,27 @@ def test_solver_compiled_equals_numpy_and_finds_the_truth(rng):
     x10 = start.copy()
     _compiled_batch(False, 2)(data, x10, x10[0], x10[0], tuple(rules)[:10], done, iters)
     np.testing.assert_allclose(x10, x, atol=1e-12)
+
+
+@pytest.mark.parametrize("bounded", [False, True])
+def test_solver_called_not_inlined_is_the_same_solve(rng, bounded):
+    # inline=False: the iteration compiled once as a called function; the same solve to
+    # rounding (fused multiply-adds fall where the code is inlined).
+    from condyle.kernels.lm import Rules
+
+    _, data, start = _exp_problem(rng)
+    rules = tuple(Rules(50, 1e-13, 1e-15, 1e-3, 3.0, 4.0, 1e-12, 1e10, 1e-12, 1e-300))
+    lo, hi = np.full(2, -5.0), np.array([5.0, 0.5])
+    out = []
+    for inline in (True, False):
+        x = start.copy()
+        done, iters = np.zeros(len(x), dtype=np.int64), np.zeros(len(x), dtype=np.int64)
+        _compiled_batch(bounded, inline=inline)(data, x, lo, hi, rules, done, iters)
+        out.append((x, done, iters))
+    # (on these tight tolerances a problem whose cost nears zero may take more steps)
+    (x, done, _), (xc, done_c, _) = out
+    np.testing.assert_allclose(xc, x, atol=1e-12)
+    np.testing.assert_array_equal(done_c != Status.MAX_ITER, done != Status.MAX_ITER)
 
 
 def test_solver_box_holds_an_unknown_at_its_bound_and_stops_at_its_iteration_bound(rng):

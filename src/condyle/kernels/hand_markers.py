@@ -199,8 +199,10 @@ if _NB is not None:
     # count: the solver, most of a solve loop's compile, is compiled once, not once for
     # the fingers and again for the thumb (the four loops of a first hand fit took 18-24 s
     # of CPU to compile on a loaded machine, the two 12-14 s, back to back; the solves'
-    # results are the same to the bit: ``benchmarks/cold.py``).
-    _solve = make_solver(_resjac)
+    # results are the same to the bit: ``benchmarks/cold.py``). The solve's iteration is
+    # called, not inlined into the loop (inlined, it is compiled twice): the same results
+    # to the bit, the same warm speed.
+    _solve = make_solver(_resjac, inline=False)
 
     # The compiled entries (module-level, so that they are cached on disk); ``ga`` is a
     # digit's packed record (:func:`_digit`), the digit told by its angles' count.

@@ -35,7 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .backend import compiled
+from .backend import called, compiled
 from .status import Status
 
 __all__ = ["Rules", "build_linear", "dense_resjac", "make_solver"]
@@ -253,7 +253,8 @@ def _build_steps(b, m_fixed, rows_fixed, bounded):
     return size, sumsq, normal, damped_step, trial_point
 
 
-def make_solver(resjac, m=None, *, rows=None, bounded=False, primed=False, backend=None):
+def make_solver(resjac, m=None, *, rows=None, bounded=False, primed=False, backend=None,
+                inline=True):
     """The solve of one small least-squares problem, ``solve(...) -> (status, iters)``.
 
     Parameters
@@ -283,6 +284,11 @@ def make_solver(resjac, m=None, *, rows=None, bounded=False, primed=False, backe
         the solve does not evaluate them again.
     backend : Backend, optional
         The back end (default :func:`~condyle.kernels.backend.compiled`).
+    inline : bool
+        With False (compiled only) the solve is compiled once as a called function
+        (:func:`condyle.kernels.backend.called`), not copied into the loop that calls
+        it: for a solve that is big to compile (unknowns and residuals not known when
+        it is built), whose one call per problem costs little beside its iterations.
 
     Returns
     -------
@@ -326,8 +332,12 @@ def make_solver(resjac, m=None, *, rows=None, bounded=False, primed=False, backe
     jit, where, any_, not_, clip = b.jit, b.where, b.any_, b.not_, b.clip
     extras = _extras if b.name == "numpy" else _extras_nb()
     size, sumsq, normal, damped_step, trial_point = _build_steps(b, m, rows, bounded)
+    # numba inlines a function by copying its code, and that of everything it inlines,
+    # into each caller: the iteration below, inlined into the unbounded solve and that into
+    # a loop, is compiled twice.
+    outer = jit if inline or b.name == "numpy" else called
 
-    @jit
+    @outer
     def core(params, data, x, r, J, rn, A, step, trial, rules, lo, hi):
         max_iter, xtol, ftol, lam0, down, up = (rules[0], rules[1], rules[2], rules[3],
                                                 rules[4], rules[5])
