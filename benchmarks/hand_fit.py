@@ -44,8 +44,12 @@ import condyle.io as cio  # noqa: E402
 from _bench import best_of, record  # noqa: E402
 from condyle.fit.hand import fit_hand  # noqa: E402
 from condyle.fit.hand_model import MarkerModel, digit_columns  # noqa: E402
-from condyle.hand.tree import hand_records_of  # noqa: E402
 from condyle.kernels.hand_markers import solve_digit  # noqa: E402
+
+try:  # the kernels' records from the hand's tree (condyle.hand.tree, since 2026-12-24)
+    from condyle.hand.tree import hand_records_of
+except ImportError:  # an older tree: benchmarks/compare.py runs this file on its base too
+    hand_records_of = None
 
 GOAL_SECONDS = 30.0
 #: Frames of the cold start's fits: enough for every kernel of the fit to run, few enough
@@ -141,8 +145,18 @@ def markers_system(fit, obs, valid):
 
 def condyle_states(fit, obs, valid, q0):
     """Each digit of each frame solved alone (markers only: no coupling, prior or limits)."""
-    model = MarkerModel(fit.hand, fit.frames, hand_records_of)
-    rec = hand_records_of(fit.hand)
+    if hand_records_of is None:  # the records from the Hand itself, as the base had them
+        from types import SimpleNamespace
+
+        from condyle.fit.hand_model import digit_record
+
+        hand = fit.hand
+        model = MarkerModel(hand, fit.frames)
+        rec = SimpleNamespace(records=[digit_record(hand, d) for d in range(5)],
+                              origins=hand.origins, rotations=hand.rotations, limits=hand.limits)
+    else:
+        model = MarkerModel(fit.hand, fit.frames, hand_records_of)
+        rec = hand_records_of(fit.hand)
     q = q0.copy()
     for d in range(5):
         idx = [m for m, dm in enumerate(model.digits) if dm == d]
