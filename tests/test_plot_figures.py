@@ -23,7 +23,7 @@ from condyle.plot import (
     save_figure,
     tip_errors,
 )
-from condyle.plot._figure import BAD_COLOR, CIRCULAR_COLOR, ELLIPTIC_COLOR, plane_axes
+from condyle.plot.figure import BAD_COLOR, CIRCULAR_COLOR, ELLIPTIC_COLOR, plane_axes
 
 #: A figure counts as drawn when this share of its pixels differs from white.
 MIN_INK = 0.02

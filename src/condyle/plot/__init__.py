@@ -18,8 +18,8 @@ animate_finger            a GIF of the finger following a path
 ========================  ==========================================  ============
 """
 
-from ._figure import DPI, new_figure, save_figure
 from .animate import animate_finger
+from .figure import DPI, new_figure, save_figure
 from .finger import FingerDrawing, finger_geometry, plot_finger
 from .fit import plot_joint_fit
 from .ik import plot_ik, tip_errors

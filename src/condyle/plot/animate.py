@@ -10,7 +10,7 @@ from .._progress import progress_bar
 from .._validation import CondyleError, as_angles, as_points, as_positive
 from ..finger import Finger
 from ..tables import atomic_path
-from ._figure import BAD_COLOR, ELLIPTIC_COLOR, TARGET_COLOR, label_3d, new_figure, set_equal_3d
+from .figure import BAD_COLOR, ELLIPTIC_COLOR, TARGET_COLOR, label_3d, new_figure, set_equal_3d
 from .finger import METACARPAL_SHOWN, FingerDrawing, finger_geometry
 
 __all__ = ["ANIMATION_DPI", "ANIMATION_TICKS", "DEFAULT_FPS", "MAX_FRAMES", "animate_finger",

@@ -15,7 +15,7 @@ import numpy as np
 
 from .._validation import CondyleError, as_angles
 from ..finger import Finger
-from ._figure import (
+from .figure import (
     CIRCULAR_COLOR,
     ELLIPTIC_COLOR,
     label_3d,
@@ -108,7 +108,7 @@ class FingerDrawing:
 
     Examples
     --------
-    >>> from condyle.plot._figure import new_figure
+    >>> from condyle.plot.figure import new_figure
     >>> ax = new_figure(4, 4).add_subplot(projection="3d")
     >>> drawing = FingerDrawing(ax, Finger.paper(), np.zeros(4))
     >>> drawing.update(np.radians([0, 30, 40, 10]))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import CondyleError, as_finite_array, as_positive
-from ._figure import TARGET_COLOR, label_3d, new_figure, set_equal_3d
+from .figure import TARGET_COLOR, label_3d, new_figure, set_equal_3d
 
 __all__ = ["plot_joint_fit"]
 

@@ -6,7 +6,8 @@ import numpy as np
 
 from .._validation import CondyleError, as_finite_array
 from ..tables import atomic_path
-from ._figure import (
+from .animate import ANIMATION_DPI, ANIMATION_TICKS, DEFAULT_FPS, MAX_FRAMES, gif_frames
+from .figure import (
     BAD_COLOR,
     ELLIPTIC_COLOR,
     TARGET_COLOR,
@@ -15,7 +16,6 @@ from ._figure import (
     save_figure,
     set_equal_3d,
 )
-from .animate import ANIMATION_DPI, ANIMATION_TICKS, DEFAULT_FPS, MAX_FRAMES, gif_frames
 
 __all__ = ["animate_hand", "hand_lines", "plot_hand"]
 

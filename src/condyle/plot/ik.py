@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import CondyleError, as_angles, as_points
-from ._figure import BAD_COLOR, ELLIPTIC_COLOR, TARGET_COLOR, new_figure, plane_axes
+from .figure import BAD_COLOR, ELLIPTIC_COLOR, TARGET_COLOR, new_figure, plane_axes
 
 __all__ = ["not_reached_runs", "plot_ik", "tip_errors"]
 

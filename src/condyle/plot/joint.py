@@ -15,7 +15,7 @@ import numpy as np
 
 from .._validation import CondyleError, as_positive
 from ..joint import ellipse_contact
-from ._figure import CIRCULAR_COLOR, ELLIPTIC_COLOR, new_figure
+from .figure import CIRCULAR_COLOR, ELLIPTIC_COLOR, new_figure
 
 __all__ = ["DEFAULT_RATIOS", "plot_joint_comparison"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CondyleError
-from ._figure import new_figure, set_equal_3d
+from .figure import new_figure, set_equal_3d
 
 __all__ = ["plot_recording"]
 

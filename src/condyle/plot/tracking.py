@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import CondyleError, as_finite_array, as_points
-from ._figure import ELLIPTIC_COLOR, TARGET_COLOR, new_figure, plane_axes
+from .figure import ELLIPTIC_COLOR, TARGET_COLOR, new_figure, plane_axes
 
 __all__ = ["plot_tracking"]
 

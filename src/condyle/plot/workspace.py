@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import CondyleError, as_angles, as_points
-from ._figure import CIRCULAR_COLOR, ELLIPTIC_COLOR, label_3d, new_figure, set_equal_3d
+from .figure import CIRCULAR_COLOR, ELLIPTIC_COLOR, label_3d, new_figure, set_equal_3d
 
 __all__ = ["plot_workspace"]
 

@@ -290,7 +290,8 @@ class Context:
 
     def save(self, fig, name, caption):
         """Save a figure as ``name`` (.png) in the output folder; return ``(path, caption)``."""
-        from ..plot import save_figure  # lazy: plot: 10 more modules, loaded only when this runs
+        # lazy: the package condyle.plot (run first) loads its 10 figure modules
+        from ..plot.figure import save_figure
 
         path = save_figure(fig, self.out_dir / name)
         return (path, caption)

@@ -4,6 +4,9 @@ No module of :mod:`condyle.plot` imports matplotlib at import time; each
 figure function calls :func:`new_figure`, which builds a bare
 :class:`matplotlib.figure.Figure` on an Agg canvas. Nothing goes through
 ``pyplot``, so no global state, no GUI backend and no figure left open.
+
+Public so that what saves a figure (the report) imports :func:`save_figure` from here,
+not through the package, which loads every figure module; the package re-exports it.
 """
 
 from __future__ import annotations
