@@ -120,7 +120,7 @@ def test_the_table_numbers_each_note(tmp_path):
 
 def test_the_figures_get_the_options_that_show_the_findings(tmp_path, monkeypatch):
     import condyle.plot as plot
-    from condyle.report import paper
+    from condyle.report import paper, runner
 
     seen = {}
 
@@ -141,7 +141,7 @@ def test_the_figures_get_the_options_that_show_the_findings(tmp_path, monkeypatc
     elliptic = args[0]
     np.testing.assert_allclose(elliptic.tips, Finger.paper_elliptic().fk(elliptic.theta))
     assert kwargs["compare"] is ctx.cache["workspace"]  # the circular cloud, second
-    result = paper.run_ik_circle(ctx)
+    result = runner.run_ik_circle(ctx)
     assert "solid red band" in result.figures[0][1]
 
 

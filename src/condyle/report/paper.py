@@ -3,7 +3,9 @@
 Each ``run_*`` function takes a :class:`~condyle.report.results.Context`,
 calls condyle's public API (the experiment modules do the work; this module
 only arranges their results for the report), saves its figures and returns a
-:class:`~condyle.report.results.Result`. These are the simulations; the
+:class:`~condyle.report.results.Result`; the IK experiments (Figs. 7-8) are run by the
+runner (:func:`condyle.report.runner.run_ik_heart`, ``run_ik_circle``), and
+:func:`ik_section` writes what they give. These are the simulations; the
 experiments on recordings are in :mod:`condyle.report.recordings`, the hand in
 :mod:`condyle.report.hand`, sections beside this one, which
 :data:`condyle.report.runner.EXPERIMENTS` lists in the paper's order. The
@@ -13,8 +15,6 @@ published numbers come from the one table of them,
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from ..experiments.published import PAPER_TITLE, PUBLISHED
@@ -22,8 +22,8 @@ from ..finger import Finger
 from ..workspace import sample_workspace
 from .results import Result, Row
 
-__all__ = ["PAPER_TITLE", "PUBLISHED", "run_animation", "run_ik_circle", "run_ik_heart",
-           "run_model", "run_workspace"]
+__all__ = ["PAPER_TITLE", "PUBLISHED", "ik_section", "run_animation", "run_model",
+           "run_workspace"]
 
 #: Seed of every random draw in the report, so that two runs agree.
 SEED = 20200
@@ -213,27 +213,39 @@ def _ik_rows(name, pcl, refined, free, bounded):
     )
 
 
-def _run_ik(ctx, name):
-    # lazy: experiments.ik, ik load numba's compiled kernels, only when this runs
-    from ..experiments.ik import trajectory_ik
-    from ..ik.methods import solve_finger
+def ik_section(ctx, name, finger, run, spread, coupled, newton_ms):
+    """The section of one of the paper's IK experiments (Fig. 7 or 8), from its runs.
 
-    finger = Finger.paper()
-    # The paper's cloud: Algorithm 1 draws all four angles at random, uncoupled.
-    run = trajectory_ik(finger, name, methods=("pcl", "pcl_refine", "newton", "newton_free"),
-                        n_samples=WORKSPACE_SAMPLES, seed=SEED, coupled_cloud=False)
+    The runner runs the experiment (:func:`condyle.report.runner.run_ik_heart`,
+    :func:`~condyle.report.runner.run_ik_circle`); this writes what it gives.
+
+    Parameters
+    ----------
+    ctx : Context
+        The run's context (the figure is saved in its folder).
+    name : {"heart", "circle"}
+        The paper's path.
+    finger : Finger
+        The finger solved (the paper's simulation finger).
+    run : TrajectoryIK
+        The path's four solves (``"pcl"``, ``"pcl_refine"``, ``"newton"``,
+        ``"newton_free"``) on the uncoupled cloud of :data:`WORKSPACE_SAMPLES` poses drawn
+        with :data:`SEED`.
+    spread : sequence of float, length :data:`PCL_SEEDS`
+        The point cloud's largest fingertip error over that many draws, mm.
+    coupled : IKResult
+        The point cloud's solve on a cloud drawn with the PIP-DIP coupling.
+    newton_ms : float
+        Wall time of one root-finding solve of the path, ms.
+
+    Returns
+    -------
+    Result
+    """
     targets = run.targets
     pcl, refined = run.results["pcl"], run.results["pcl_refine"]
     bounded, free = run.results["newton"], run.results["newton_free"]
-    spread = [trajectory_ik(finger, name, methods=("pcl",), n_samples=WORKSPACE_SAMPLES,
-                            seed=s, coupled_cloud=False).max_error("pcl")
-              for s in range(PCL_SEEDS)]
-    coupled = trajectory_ik(finger, name, methods=("pcl",), n_samples=WORKSPACE_SAMPLES,
-                            seed=SEED, coupled_cloud=True).results["pcl"]
     axis_error = float(np.max(np.abs(run.axis_errors("pcl"))))
-    t0 = time.perf_counter()
-    solve_finger(finger, targets)
-    newton_ms = 1e3 * (time.perf_counter() - t0)
     figure = _ik_figure(ctx, name, targets, pcl, free, bounded)
     n = len(targets)
     outside = int(np.count_nonzero(bounded.outside_limits))
@@ -270,16 +282,6 @@ def _run_ik(ctx, name):
                "newton": {"converged": bounded.n_converged, "outside_limits": outside,
                           "max_mm": bounded.residual.max(), "message": bounded.message}}
     return Result(paragraph, rows=rows, figures=(figure,), numbers=numbers)
-
-
-def run_ik_heart(ctx):
-    """IK of the paper's heart by the point cloud and by root finding (Fig. 7)."""
-    return _run_ik(ctx, "heart")
-
-
-def run_ik_circle(ctx):
-    """IK of the paper's circle by the point cloud and by root finding (Fig. 8)."""
-    return _run_ik(ctx, "circle")
 
 
 # ---------------------------------------------------------------------- animation

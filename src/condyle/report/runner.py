@@ -2,8 +2,9 @@
 
 :data:`EXPERIMENTS` lists the report's sections in the paper's order, each from
 its module (the simulations, the recordings, the hand); the experiments that stand on the
-tracking and the hand fit (Leap Motion, the hand) are run here, and their sections write
-what they give (``run_leap_circle``, ``run_leap_square``, ``run_hand``). :func:`reproduce` runs
+tracking, the IK experiment and the hand fit (Leap Motion, the paper's IK paths, the hand) are
+run here, and their sections write what they give (``run_leap_circle``, ``run_leap_square``,
+``run_ik_heart``, ``run_ik_circle``, ``run_hand``). :func:`reproduce` runs
 them in order: one whose data is absent is
 *skipped* with the reason, one that raises is *failed* with the reason, and
 the others run regardless. It then writes ``report.md``, ``report.html``
@@ -23,8 +24,17 @@ from pathlib import Path
 
 from .._progress import progress_bar
 from ..errors import CondyleError
+from ..finger import Finger
 from .hand import REPORT_FRAMES, hand_section
-from .paper import run_animation, run_ik_circle, run_ik_heart, run_model, run_workspace
+from .paper import (
+    PCL_SEEDS,
+    SEED,
+    WORKSPACE_SAMPLES,
+    ik_section,
+    run_animation,
+    run_model,
+    run_workspace,
+)
 from .recordings import LEAP_FIT_STRIDE, leap_section, run_dip
 from .results import (
     FAILED,
@@ -54,6 +64,8 @@ __all__ = [
     "reproduce",
     "run_experiment",
     "run_hand",
+    "run_ik_circle",
+    "run_ik_heart",
     "run_leap_circle",
     "run_leap_square",
 ]
@@ -80,6 +92,37 @@ def run_leap_circle(ctx):
 def run_leap_square(ctx):
     """Leap Motion tracking of the square (rectangular.txt), the paper's way and condyle's."""
     return _run_leap(ctx, "square")
+
+
+def _run_ik(ctx, name):
+    """The paper's IK experiment on the path ``name``, written by its section."""
+    # lazy: experiments.ik, ik load numba's compiled kernels, only when this runs
+    from ..experiments.ik import trajectory_ik
+    from ..ik.methods import solve_finger
+
+    finger = Finger.paper()
+    # The paper's cloud: Algorithm 1 draws all four angles at random, uncoupled.
+    run = trajectory_ik(finger, name, methods=("pcl", "pcl_refine", "newton", "newton_free"),
+                        n_samples=WORKSPACE_SAMPLES, seed=SEED, coupled_cloud=False)
+    spread = [trajectory_ik(finger, name, methods=("pcl",), n_samples=WORKSPACE_SAMPLES,
+                            seed=s, coupled_cloud=False).max_error("pcl")
+              for s in range(PCL_SEEDS)]
+    coupled = trajectory_ik(finger, name, methods=("pcl",), n_samples=WORKSPACE_SAMPLES,
+                            seed=SEED, coupled_cloud=True).results["pcl"]
+    t0 = time.perf_counter()
+    solve_finger(finger, run.targets)
+    newton_ms = 1e3 * (time.perf_counter() - t0)
+    return ik_section(ctx, name, finger, run, spread, coupled, newton_ms)
+
+
+def run_ik_heart(ctx):
+    """IK of the paper's heart by the point cloud and by root finding (Fig. 7)."""
+    return _run_ik(ctx, "heart")
+
+
+def run_ik_circle(ctx):
+    """IK of the paper's circle by the point cloud and by root finding (Fig. 8)."""
+    return _run_ik(ctx, "circle")
 
 
 def run_hand(ctx):
