@@ -32,8 +32,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import os
-import signal
-import sys
 import threading
 import time
 from typing import NamedTuple
@@ -43,6 +41,7 @@ import numpy as np
 from .errors import CondyleError
 from .finger import Finger
 from .kernels.backend import HAVE_NUMBA
+from .lifeline import PARENT_POLL_S, die_with
 
 __all__ = ["CLUSTER_TIMEOUT_S", "PARENT_POLL_S", "ClusterExecutor", "DaskIK", "compilations",
            "die_with", "fk", "ik_solve", "landmarks", "setup_workers", "warm_up"]
@@ -60,9 +59,6 @@ _OUT_OF_REACH = (0.0, 0.0, 500.0)  # mm: a target no finger reaches, for the war
 CLUSTER_TIMEOUT_S = 60.0
 #: Seconds a Dask worker told to end (a job past its timeout) waits first: time to answer.
 EXIT_DELAY_S = 0.2
-#: Seconds between a worker's checks that its parent is alive (where the kernel cannot tell it).
-PARENT_POLL_S = 1.0
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def _dask_array():
@@ -280,25 +276,6 @@ def warm_up():
         solve_finger(finger, np.vstack([tips, _OUT_OF_REACH]),
                      backend="numba" if HAVE_NUMBA else "numpy")
     return time.perf_counter() - start
-
-
-def die_with(parent):
-    """In a worker: end this process when ``parent`` (a pid) ends, however it ends."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        with contextlib.suppress(OSError, AttributeError):
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if os.getppid() != parent:  # the parent died before the request: nobody would send it
-        os._exit(1)
-
-    def watch():  # the other systems, and a parent that re-parented us
-        while os.getppid() == parent:
-            time.sleep(PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="condyle-parent-watch", daemon=True).start()
 
 
 def _die_with(parent):

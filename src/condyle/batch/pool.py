@@ -7,10 +7,15 @@ good: every job in it fails), and whose workers end when this process ends,
 however it ends (SIGINT, SIGTERM, SIGKILL): each worker asks the kernel for a
 signal at its parent's death (Linux, ``prctl(PR_SET_PDEATHSIG)``) and, on
 every system, watches its parent's pid. The pool starts with its first job
-(a run with nothing to do starts no process and loads no kernel). Before the
-first worker starts, this process compiles (or loads) the kernels once
-(:func:`condyle.dask.warm_up`), so that the workers load them from numba's
-disk cache instead of each compiling them again. A pool of forked workers
+(a run with nothing to do starts no process and loads no kernel). A pool given a
+warm-up (``warm_up=``: what :func:`condyle.batch.run` gives every executor of this
+module built without one, :func:`condyle.dask.warm_up`, which compiles or loads the
+kernels a job calls) runs it here before the first worker starts, and in each worker
+as it starts, so that the workers load the kernels from numba's disk cache instead of
+each compiling them again; one built without a warm-up and used directly runs its jobs
+all the same, each worker compiling (or loading) a kernel at its first call. The pool
+is given the warm-up rather than importing it: the warm-up stands on the fits, the
+tracking and the IK, the pool on none of them. A pool of forked workers
 (``start_method="fork"``, what ``condyle batch --workers 1`` runs: one worker,
 one job after another) starts in milliseconds with this process's modules
 and kernels, and computes what this process would, bit for bit; its worker
@@ -26,7 +31,7 @@ import signal
 import sys
 
 from .._validation import CondyleError
-from ..dask import PARENT_POLL_S, die_with, warm_up
+from ..lifeline import PARENT_POLL_S, die_with
 
 __all__ = ["PARENT_POLL_S", "START_METHODS", "SerialExecutor", "WorkerPool", "available_cores",
            "default_executor", "die_with", "worker_start"]
@@ -39,17 +44,24 @@ class SerialExecutor(cf.Executor):
     """Runs each job at once, in this process (the standard library has no such executor).
 
     For debugging, for a single job, and as the serial baseline of the benchmark.
-    Before its first job it compiles (or loads) the kernels as a pool's workers do
-    (:func:`condyle.dask.warm_up`): a small first call on a cold cache would
-    otherwise run on numpy, and its results would differ from a pool's in the last
-    digits.
+
+    Parameters
+    ----------
+    warm_up : callable, optional
+        Called once, before the first job: what compiles (or loads) the kernels as a
+        pool's workers do. :func:`condyle.batch.run` gives an executor built without one
+        :func:`condyle.dask.warm_up`: a small first call on a cold cache would otherwise
+        run on numpy, and its results would differ from a pool's in the last digits.
+        Without one (jobs submitted directly) each job runs as it would by itself.
     """
 
-    _warm = False
+    def __init__(self, warm_up=None):
+        self.warm_up = warm_up
+        self._warm = False
 
     def submit(self, fn, /, *args, **kwargs):
-        if not self._warm:
-            warm_up()
+        if not self._warm and self.warm_up is not None:
+            self.warm_up()
             self._warm = True
         future = cf.Future()
         try:
@@ -67,16 +79,18 @@ def available_cores():
         return os.cpu_count() or 1
 
 
-def worker_start(parent, started=None):
-    """A pool worker's initializer: die with ``parent``, load the kernels, count itself started.
+def worker_start(parent, started=None, warm_up=None):
+    """A pool worker's initializer: die with ``parent``, warm up, count itself started.
 
-    ``started``: a shared ``multiprocessing.Value`` counting the workers ready for jobs.
+    ``started``: a shared ``multiprocessing.Value`` counting the workers ready for jobs;
+    ``warm_up``: the pool's warm-up (a module-level function: the workers import it), if any.
     """
     with contextlib.suppress(ValueError, OSError):  # a forked worker: its parent's Ctrl-C
         signal.set_wakeup_fd(-1)                     # guard is its parent's, not its own
         signal.signal(signal.SIGINT, signal.default_int_handler)
     die_with(parent)
-    warm_up()
+    if warm_up is not None:
+        warm_up()
     if started is not None:
         with started.get_lock():
             started.value += 1
@@ -97,6 +111,12 @@ class WorkerPool(cf.Executor):
         made once its kernels are loaded (milliseconds). ``"spawn"`` on
         every system but Linux (macOS's libraries are not safe to fork,
         Windows cannot).
+    warm_up : callable, optional
+        A module-level function run here before the workers start and in each worker as
+        it starts: what compiles (or loads) the kernels the jobs call.
+        :func:`condyle.batch.run` gives a pool built without one
+        :func:`condyle.dask.warm_up`. Without one, each worker compiles (or loads) a
+        kernel at its first call.
 
     Notes
     -----
@@ -106,7 +126,7 @@ class WorkerPool(cf.Executor):
     kernels this process loads for them) start with the first job.
     """
 
-    def __init__(self, max_workers=None, start_method="spawn"):
+    def __init__(self, max_workers=None, start_method="spawn", warm_up=None):
         if start_method not in START_METHODS:
             raise CondyleError(f"Expected `start_method` to be one of {', '.join(START_METHODS)}, "
                                f"got {start_method!r}.")
@@ -114,17 +134,19 @@ class WorkerPool(cf.Executor):
         self.max_workers = max_workers or available_cores()
         self.window = 2 * self.max_workers
         self.renewals = 0
+        self.warm_up = warm_up
         self._pool = None
 
     def _new(self):
         import multiprocessing
 
-        warm_up()  # here first: workers load what this compiled from disk, or fork with it
+        if self.warm_up is not None:
+            self.warm_up()  # here first: workers load what this compiled from disk, or fork with it
         context = multiprocessing.get_context(self.start_method)
         self._started = context.Value("i", 0)
         return cf.ProcessPoolExecutor(max_workers=self.max_workers, mp_context=context,
                                       initializer=worker_start,
-                                      initargs=(os.getpid(), self._started))
+                                      initargs=(os.getpid(), self._started, self.warm_up))
 
     @property
     def slots(self):
@@ -171,10 +193,11 @@ class WorkerPool(cf.Executor):
             self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
 
 
-def default_executor(max_workers=None, start_method="spawn"):
+def default_executor(max_workers=None, start_method="spawn", warm_up=None):
     """A :class:`WorkerPool` over the available cores (spawned workers: no forked threads).
 
-    Each worker dies with this process, and loads condyle's compiled kernels
-    when it starts (:func:`condyle.dask.warm_up`), not in its first job.
+    Each worker dies with this process and runs ``warm_up`` when it starts (what
+    :func:`condyle.batch.run` gives it when it has none, :func:`condyle.dask.warm_up`:
+    condyle's compiled kernels loaded then, not in its first job).
     """
-    return WorkerPool(max_workers, start_method)
+    return WorkerPool(max_workers, start_method, warm_up)

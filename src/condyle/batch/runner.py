@@ -25,14 +25,14 @@ from dataclasses import dataclass
 
 from .._progress import progress_bar
 from .._words import plural
-from ..dask import ClusterExecutor
+from ..dask import ClusterExecutor, warm_up
 from ..errors import CondyleError
 from ..results import Result
 from .graph import build_jobs, is_complete, read_record
 from .hashes import CACHE_NAME, FileHashes
 from .jobs import execute
 from .lock import study_lock
-from .pool import SerialExecutor, available_cores, default_executor
+from .pool import SerialExecutor, WorkerPool, available_cores, default_executor
 from .records import rows_of
 from .schedule import schedule
 from .study import Study, load_study
@@ -91,7 +91,10 @@ def run(study, executor=None, *, progress=False, force=False, summary=True, quie
         (Dask's own ``client.get_executor()`` is made one: it could not tell
         a lost cluster). Default: a process
         pool over the available cores, shut down at the end (an executor
-        passed in is left running).
+        passed in is left running). A :class:`~condyle.batch.pool.SerialExecutor` or
+        :class:`~condyle.batch.pool.WorkerPool` built without a warm-up is given
+        :func:`condyle.dask.warm_up` (the kernels the jobs call, compiled or loaded
+        before the first job).
     progress : bool or "log"
         A progress bar over the jobs on stderr (tqdm), ending at 100 % when
         the last job finishes; ``"log"``: a plain line every few seconds
@@ -137,7 +140,14 @@ def run(study, executor=None, *, progress=False, force=False, summary=True, quie
         raise CondyleError(f"Expected `executor` to be a concurrent.futures.Executor, got "
                            f"{type(executor).__name__}.")
     with study_lock(study):
-        return _run(study, _adapted(executor), progress, force, summary)
+        return _run(study, _warmed(_adapted(executor)), progress, force, summary)
+
+
+def _warmed(executor):
+    """``executor``, given the kernels' warm-up if it is one of condyle's without one."""
+    if isinstance(executor, SerialExecutor | WorkerPool) and executor.warm_up is None:
+        executor.warm_up = warm_up
+    return executor
 
 
 def _adapted(executor):
@@ -169,7 +179,7 @@ def _run(study, executor, progress, force, summary):
     n_skipped = len(records)
     own = None
     if executor is None and len(jobs) > n_skipped:
-        executor = own = default_executor()
+        executor = own = default_executor(warm_up=warm_up)
     # The jobs complete from an earlier run count as done from the start.
     bar = progress_bar(progress, len(jobs), desc="batch", unit="job", initial=n_skipped)
     try:
