@@ -31,7 +31,7 @@ from .._validation import CondyleError, as_finite_array
 from ..anatomy import THUMB_LIMITS_DEG, thumb_map
 from ..geometry import THUMB_DOF_NAMES, THUMB_FRAME_NAMES, check_length
 from ..joint import ABDUCTION, FLEXION, EllipticJoint
-from ..kernels.spatial import THUMB_FIELDS, thumb_frames
+from ..kernels.thumb import THUMB_FIELDS, thumb_frames
 
 __all__ = [
     "CMC_ANGLE_DEG",

@@ -43,7 +43,8 @@ import numpy as np
 
 from ..errors import CondyleError
 from ..geometry import Geometry
-from . import backend, chain, ellipse, spatial
+from . import backend, chain, ellipse
+from . import thumb as thumb_chain
 from .backend import compiled, entry
 
 __all__ = ["AHEAD_TIMEOUT", "CHILD", "MAX_POINTS", "RULES", "compile_ahead", "compile_here",
@@ -57,16 +58,16 @@ MAX_POINTS = 8
 #: smallest cost the relative test divides by.
 RULES = (50, 1e-8, 1e-10, 1e-3, 3.0, 4.0, 1e-9, 1e9, 1e-9, 1e-12)
 #: The first frame each of a finger's angles moves (its chain; the thumb's walk's joints:
-#: :data:`condyle.kernels.spatial.THUMB_JOINT_MOVES`).
+#: :data:`condyle.kernels.thumb.THUMB_JOINT_MOVES`).
 _FINGER_MOVES = (1, 3, 5, 7)
-_THUMB_MOVES, _THUMB_ANGLES = spatial.THUMB_JOINT_MOVES, spatial.THUMB_JOINT_ANGLES
+_THUMB_MOVES, _THUMB_ANGLES = thumb_chain.THUMB_JOINT_MOVES, thumb_chain.THUMB_JOINT_ANGLES
 
 _NB = compiled()
 
 if _NB is not None:
     from .lm import make_solver
 
-    _thumb_walk = _NB.get(spatial.build)[0]
+    _thumb_walk = _NB.get(thumb_chain.build)[0]
     _finger_walk = _NB.get(chain.build)[0]
     _contact_jet = _NB.get(ellipse.build)[2]
     _unpack = chain.unpack
@@ -237,7 +238,7 @@ def _digit(record, thumb, m):
     if m != want:
         raise CondyleError(f"Expected {'the thumb' if thumb else 'a finger'}'s states to "
                            f"have shape (n, {want}), got (n, {m}).")
-    return chain.pack(spatial.pack_thumb(record) if thumb else record)
+    return chain.pack(thumb_chain.pack_thumb(record) if thumb else record)
 
 
 def _points_args(frames, offsets):
@@ -255,7 +256,7 @@ def digit_points(record, thumb, frames, offsets, q, workers=1):
     ----------
     record : Geometry or tuple
         A finger's :class:`~condyle.geometry.Geometry`, or the thumb's record
-        (:data:`condyle.kernels.spatial.THUMB_FIELDS`) with ``thumb=True``.
+        (:data:`condyle.kernels.thumb.THUMB_FIELDS`) with ``thumb=True``.
     frames : sequence of int, length k
         Each point's frame (:data:`condyle.FRAME_NAMES` or
         :data:`condyle.geometry.THUMB_FRAME_NAMES` indices).
@@ -415,7 +416,7 @@ def compile_here(finger=None, thumb=None, say=False):
     if finger is None:
         finger = Geometry(*(1.0,) * len(Geometry._fields))
     if thumb is None:
-        thumb = (1.0,) * len(spatial.THUMB_FIELDS)
+        thumb = (1.0,) * len(thumb_chain.THUMB_FIELDS)
     try:
         digit_points(finger, False, [1], np.zeros((1, 3)), np.zeros((1, 4)))
         if say:
