@@ -53,7 +53,6 @@ from .._validation import (
     as_positive,
 )
 from ..anatomy import COUPLING_FORMS
-from ..finger import Finger
 from ..fingerfile import check_alpha
 from ..geometry import LENGTH_MAX, LENGTH_MIN
 from ..joint import ABDUCTION, FLEXION, EllipticJoint
@@ -78,6 +77,12 @@ MAX_ORIGIN = LENGTH_MAX
 _COMMON_KEYS = ("origin_mm", "rotvec_rad", "across_mm", "along_mm", "bones_mm", "limits_rad")
 _THUMB_KEYS = (*_COMMON_KEYS, "cmc_separation_mm", "cmc_angle_rad", "cmc_pronation_coupling")
 _FINGER_KEYS = (*_COMMON_KEYS, "alpha")
+#: A digit's joints and lengths by field name (a finger's, then the thumb's own), mm:
+#: what :func:`scale_digit` scales, either digit's by the fields it has.
+_FINGER_JOINTS = ("abduction", "mcp", "pip", "dip")
+_FINGER_BONES = ("metacarpal", "proximal", "intermediate", "distal")
+_THUMB_JOINTS = ("mcp_abduction", "mcp", "ip")
+_LENGTHS = (*_FINGER_BONES, "cmc_separation")
 
 
 def _vec(values):
@@ -171,10 +176,12 @@ def hand_arguments(path):
     Returns
     -------
     dict
-        The five digits by name (the keyword arguments of a :class:`~condyle.hand.Thumb`,
-        which :meth:`Hand.from_file <condyle.hand.Hand.from_file>` builds, and four
-        :class:`~condyle.finger.Finger`), ``origins`` (5, 3) mm, ``rotvecs`` (5, 3) rad,
-        ``side`` and ``coupling``.
+        The five digits by name, each the keyword arguments of its digit (a
+        :class:`~condyle.hand.Thumb`'s, four :class:`~condyle.finger.Finger`'s, with
+        :class:`~condyle.joint.EllipticJoint` joints), which
+        :meth:`Hand.from_file <condyle.hand.Hand.from_file>` builds; ``origins`` (5, 3) mm,
+        ``rotvecs`` (5, 3) rad, ``side`` and ``coupling``. The file's format knows the
+        digits' fields, not the digits: a value a digit rejects is the digit's to refuse.
 
     Raises
     ------
@@ -182,7 +189,8 @@ def hand_arguments(path):
         Unreadable TOML (with its line and column), an unknown key (with the
         nearest valid one), a missing section or key, a value of the wrong kind
         or shape, a magnitude beyond condyle's bounds (see the module), another
-        ``version``, or a value a digit rejects, naming it.
+        ``version``, or a joint's semi-axis or a finger's ``alpha`` out of range, naming
+        the digit.
     """
     data, text = read_toml(path, FORMAT_NAME, READ_VERSIONS)
     where = (path, text)
@@ -225,7 +233,9 @@ def hand_arguments(path):
                         get("cmc_pronation_coupling", ()))
             else:
                 alpha = check_alpha(float(get("alpha", ())), where, name)
-                digits[name] = Finger(*joints, *bones, alpha=alpha, limits=limits)
+                digits[name] = dict(zip(_FINGER_JOINTS, joints, strict=True),
+                                    **dict(zip(_FINGER_BONES, bones, strict=True)),
+                                    alpha=alpha, limits=limits)
         except CondyleError as exc:
             if isinstance(exc, DataFileError):
                 raise
@@ -235,22 +245,31 @@ def hand_arguments(path):
 
 
 def scale_digit(digit, factor):
-    """A thumb or finger with every length (bones, semi-axes, CMC separation) times ``factor``."""
+    """A thumb or finger with every length (bones, semi-axes, CMC separation) times ``factor``.
+
+    Parameters
+    ----------
+    digit : Thumb or Finger
+        Any digit with a ``replace``: its joints (:class:`~condyle.joint.EllipticJoint`
+        fields) and lengths (``metacarpal``, ``proximal``, ``intermediate``, ``distal``,
+        ``cmc_separation``, mm) are scaled, whichever of them it has.
+    factor : float
+        Positive.
+
+    Returns
+    -------
+    Thumb or Finger
+        The same kind of digit, scaled.
+    """
     s = as_positive(factor, "factor")
-
-    def joint(j):
-        return EllipticJoint(j.plane, j.across * s, j.along * s)
-
-    if isinstance(digit, Finger):
-        return digit.replace(abduction=joint(digit.abduction), mcp=joint(digit.mcp),
-                             pip=joint(digit.pip), dip=joint(digit.dip),
-                             metacarpal=digit.metacarpal * s, proximal=digit.proximal * s,
-                             intermediate=digit.intermediate * s, distal=digit.distal * s)
-    return digit.replace(cmc_separation=digit.cmc_separation * s,
-                         metacarpal=digit.metacarpal * s,
-                         mcp_abduction=joint(digit.mcp_abduction), mcp=joint(digit.mcp),
-                         ip=joint(digit.ip), proximal=digit.proximal * s,
-                         distal=digit.distal * s)
+    changes = {}
+    for name in dict.fromkeys((*_FINGER_JOINTS, *_THUMB_JOINTS, *_LENGTHS)):
+        value = getattr(digit, name, None)
+        if isinstance(value, EllipticJoint):
+            changes[name] = EllipticJoint(value.plane, value.across * s, value.along * s)
+        elif value is not None and name in _LENGTHS:
+            changes[name] = value * s
+    return digit.replace(**changes)
 
 
 def scale_hand(hand, factor, digits=None):

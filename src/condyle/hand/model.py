@@ -296,10 +296,11 @@ class Hand:
         True
         """
         args = handfile.hand_arguments(path)
-        try:
-            args["thumb"] = Thumb(**args["thumb"])
-        except CondyleError as exc:
-            raise DataFileError(path, f"[thumb]: {exc}") from None
+        for name in DIGIT_NAMES:
+            try:
+                args[name] = (Thumb if name == "thumb" else Finger)(**args[name])
+            except CondyleError as exc:
+                raise DataFileError(path, f"[{name}]: {exc}") from None
         return Hand(**args)
 
     def to_file(self, path: str | Path) -> Path:
