@@ -339,3 +339,28 @@ def test_an_output_that_cannot_be_written_fails_its_job(tmp_path):
     assert res.n_failed == 1  # b.txt is tracked with the subject's finger, fitted to a.txt
     blocked.rmdir()
     assert run(path, SerialExecutor(), quiet=True, summary=False).n_run == 1
+
+
+def test_run_gives_condyle_executors_without_a_warm_up_the_kernels(tmp_path, monkeypatch):
+    import condyle.batch.runner as runner_module
+
+    calls = []
+    monkeypatch.setattr(runner_module, "warm_up", lambda: calls.append("kernels"))
+    executor = SerialExecutor()
+    assert executor.warm_up is None  # built by a user: no warm-up of its own
+    assert executor.submit(math.sqrt, 4.0).result() == 2.0 and calls == []
+    res = run(make_study(tmp_path, corrupt=False), executor, quiet=True, summary=False)
+    assert res.success and calls == ["kernels"]  # given by the run, once before its jobs
+    own = SerialExecutor(warm_up=lambda: calls.append("own"))
+    run(make_study(tmp_path / "b", corrupt=False), own, quiet=True, summary=False)
+    assert calls == ["kernels", "own"]  # an executor's own warm-up is kept
+    assert WorkerPool(1).warm_up is None
+
+
+def test_a_worker_lifeline_is_one_function():
+    import condyle.batch.pool as pool
+    import condyle.dask as cdask
+    import condyle.lifeline as lifeline
+
+    assert pool.die_with is cdask.die_with is lifeline.die_with
+    assert pool.PARENT_POLL_S == cdask.PARENT_POLL_S == lifeline.PARENT_POLL_S

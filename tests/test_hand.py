@@ -447,3 +447,31 @@ def test_from_bones_bad_fields(change, match):
     fields = {**_bones(180.0), **change}
     with pytest.raises(condyle.CondyleError, match=match):
         Hand.from_bones(**fields)
+
+
+def test_a_value_a_finger_refuses_names_the_finger(tmp_path):
+    # The format reads a finger's fields; Hand.from_file builds the finger, which refuses
+    # limits out of order: the error names the file and the digit.
+    path = Hand.from_anthropometry(180.0, 80.0).to_file(tmp_path / "hand.toml")
+    head, ring = path.read_text().split("[ring]")
+    ring = re.sub(r"limits_rad = \[\[([^,\]]+), ([^\]]+)\]", r"limits_rad = [[\2, \1]", ring,
+                  count=1)
+    path.write_text(head + "[ring]" + ring)
+    with pytest.raises(condyle.DataFileError, match=r"hand.toml: \[ring\]: .*limits"):
+        Hand.from_file(path)
+
+
+def test_scale_digit_scales_either_digit_by_its_fields():
+    from condyle.hand.handfile import scale_digit
+
+    hand = Hand.from_anthropometry(180.0, 80.0)
+    for digit in (hand.thumb, hand.index):
+        scaled = scale_digit(digit, 2.0)
+        assert type(scaled) is type(digit)
+        for name in ("metacarpal", "proximal", "distal"):
+            assert getattr(scaled, name) == 2.0 * getattr(digit, name)
+    assert scale_digit(hand.thumb, 2.0).cmc_separation == 2.0 * hand.thumb.cmc_separation
+    assert scale_digit(hand.index, 2.0).pip.along == 2.0 * hand.index.pip.along
+    assert scale_digit(hand.thumb, 0.5).ip.across == 0.5 * hand.thumb.ip.across
+    with pytest.raises(condyle.CondyleError, match=r"`factor`"):
+        scale_digit(hand.index, -1.0)
