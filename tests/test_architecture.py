@@ -40,10 +40,9 @@ from helpers.paths import REPO
 
 SRC = REPO / "src"
 DOCS = REPO / "docs" / "architecture.rst"
-#: The most floors the module graph may have: the floors it has (issue 20 asks for 10,
-#: which needs the hand's fit a floor lower, and the report's and the batch's runners;
-#: see docs/architecture.rst). A new floor fails here, so that the chain only gets shorter.
-MAX_FLOORS = 11
+#: The most floors the module graph may have: the floors it has, issue 20's 10 (see
+#: docs/architecture.rst). A new floor fails here, so that the chain only gets shorter.
+MAX_FLOORS = 10
 #: The comment a function-level import must carry, and the words its reason may not use.
 LAZY = re.compile(r"#\s*lazy:\s*(?P<why>\S.*)$")
 NOT_A_REASON = re.compile(r"cycl|circular", re.IGNORECASE)
