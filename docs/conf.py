@@ -29,6 +29,8 @@ extensions = [
     "numpydoc",
     "sphinxarg.ext",
     "condyle_docs",
+    # The sidebar's tree, drawn once for every page it is the same for.
+    "condyle_sidebar",
 ]
 
 templates_path = ["_templates"]

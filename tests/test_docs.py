@@ -258,10 +258,14 @@ def test_a_home_prefers_the_shortest_path_then_the_defining_module(tmp_path, mon
                      "pkgdemo.other.f": "pkgdemo.inner.f"}
 
 
+def _sidebar():
+    return load_script("condyle_sidebar", DOCS / "_ext" / "condyle_sidebar.py")
+
+
 def test_the_sidebar_tree_stops_at_the_modules():
     """The theme's ``toctree()`` call (the whole tree, ``maxdepth=-1``) is limited to
     SIDEBAR_DEPTH levels; a shallower call keeps its own depth."""
-    ext = _extension()
+    ext = _sidebar()
     calls = []
     context = {"toctree": lambda **kwargs: calls.append(kwargs) or "<ul></ul>"}
     ext.shallow_sidebar(None, "index", "page.html", context, None)
@@ -272,3 +276,78 @@ def test_the_sidebar_tree_stops_at_the_modules():
     empty = {}
     ext.shallow_sidebar(None, "index", "page.html", empty, None)  # a page without a tree
     assert empty == {}
+
+
+#: A site's toctree: the root, the API index, two modules, their members' pages.
+TREE = {"index": ["guide", "api/index"], "api/index": ["api/m", "api/n"],
+        "api/m": ["api/m.f", "api/m.g"], "api/n": ["api/n.h"]}
+
+
+def test_a_sidebar_is_keyed_on_what_marks_it():
+    ext = _sidebar()
+    parents = ext.toctree_parents(TREE)
+    key = lambda page, folder="api": ext.sidebar_key(parents, "index", page, folder)  # noqa: E731
+    # members of one module (cut from the tree at SIDEBAR_DEPTH) share one sidebar ...
+    assert key("api/m.f") == key("api/m.g") == ("api", ("api/m", "api/index", "index"))
+    # ... but not with another module's members, nor with the module itself
+    assert key("api/n.h") != key("api/m.f")
+    assert key("api/m") == ("api", "api/m") and key("guide", "") == ("", "guide")
+    assert key("index", "") == ("", "index")
+    # links are relative to the page's folder; a page outside the tree is marked nowhere
+    assert key("api/m.f", "other") != key("api/m.f")
+    assert key("search", "") == key("genindex", "") == ("", None)
+    # a page two toctrees list, or a cycle, is drawn for itself
+    assert ext.sidebar_key(ext.toctree_parents({**TREE, "guide": ["api/m.f"]}),
+                           "index", "api/m.f", "api") is None
+    assert ext.sidebar_key(ext.toctree_parents({"a": ["b"], "b": ["a"]}),
+                           "index", "a", "") is None
+
+
+def _site(includes):
+    """A stand-in for Sphinx's application: each page's table of contents is its title
+    and, for a page that lists others, a toctree."""
+    from types import SimpleNamespace
+
+    pytest.importorskip("sphinx", reason="the docs extra (pip install -e '.[docs]')")
+    from docutils import nodes
+    from sphinx import addnodes
+
+    tocs = {}
+    for page in {"index", *includes, *(c for cs in includes.values() for c in cs)}:
+        item = nodes.list_item("", nodes.paragraph("", page))
+        if page in includes:
+            item += addnodes.toctree(entries=[(None, c) for c in includes[page]])
+        tocs[page] = nodes.bullet_list("", item)
+    env = SimpleNamespace(toctree_includes=includes, tocs=tocs,
+                          config=SimpleNamespace(root_doc="index"))
+    return SimpleNamespace(env=env, builder=SimpleNamespace(get_target_uri=lambda d: d + ".html"))
+
+
+def test_a_drawn_sidebar_is_reused_for_a_page_of_the_same_key():
+    ext = _sidebar()
+    app = _site(dict(TREE))
+    drawn = []
+
+    def page(name, **kwargs):
+        def toctree(**kwargs):
+            # what Sphinx would walk: the pages whose toctrees are left
+            walked = sorted(p for p, toc in app.env.tocs.items() if "toctree" in toc.pformat())
+            drawn.append((name, walked))
+            return f"<ul>{name}</ul>"
+
+        context = {"toctree": toctree}
+        ext.shallow_sidebar(app, name, "page.html", context, None)
+        return context["toctree"](**(kwargs or {"maxdepth": -1, "titles_only": True}))
+
+    assert page("api/m.f") == page("api/m.g") == "<ul>api/m.f</ul>"
+    assert page("api/m") == "<ul>api/m</ul>" and page("api/n.h") == "<ul>api/n.h</ul>"
+    # one drawing each; the modules' toctrees hidden from it but the page's own module's
+    assert drawn == [("api/m.f", ["api/index", "api/m", "index"]),
+                     ("api/m", ["api/index", "api/m", "index"]),
+                     ("api/n.h", ["api/index", "api/n", "index"])]
+    assert all("toctree" in app.env.tocs[p].pformat() for p in ("api/m", "api/n"))
+    # another call's arguments, and another build's tree, are drawn afresh
+    assert page("api/m.g", maxdepth=1) == "<ul>api/m.g</ul>"
+    app.env.toctree_includes = dict(TREE)
+    assert page("api/m.g") == "<ul>api/m.g</ul>"
+    assert len(drawn) == 5

@@ -37,11 +37,6 @@ SOURCE_STAMP = "condyle-sources.sha256"
 MAX_LISTED = 6
 #: Significant digits of the numbers on the reproduced page.
 DIGITS = 4
-#: Levels of the site's tree in every page's sidebar: the pages, the API reference's modules,
-#: not their members (each module's page lists those). furo draws the whole tree on each page,
-#: and with a page per member that was some 700 entries rendered and parsed for each of 850
-#: pages: most of the build's time.
-SIDEBAR_DEPTH = 2
 
 
 # ---------------------------------------------------------------------- API reference
@@ -399,23 +394,7 @@ def generate(app=None, config=None):
     _write(GENERATED / "reproduced.rst", reproduced_page(parsed, "reproduced"))
 
 
-def shallow_sidebar(app, pagename, templatename, context, doctree):
-    """Hand the theme a ``toctree()`` that goes :data:`SIDEBAR_DEPTH` levels deep at most."""
-    toctree = context.get("toctree")
-    if toctree is None:
-        return
-
-    def limited(**kwargs):
-        depth = int(kwargs.get("maxdepth") or 0)
-        kwargs["maxdepth"] = SIDEBAR_DEPTH if depth <= 0 else min(depth, SIDEBAR_DEPTH)
-        return toctree(**kwargs)
-
-    context["toctree"] = limited
-
-
 def setup(app):
-    # Before the theme's own handler (furo's, at the default 500), which calls toctree().
-    app.connect("html-page-context", shallow_sidebar, priority=400)
     # At config-inited, before Sphinx lists the source files: autosummary then finds
     # api.rst among them and makes its stubs at builder-inited.
     app.connect("config-inited", generate)
