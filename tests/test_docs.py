@@ -351,3 +351,51 @@ def test_a_drawn_sidebar_is_reused_for_a_page_of_the_same_key():
     app.env.toctree_includes = dict(TREE)
     assert page("api/m.g") == "<ul>api/m.g</ul>"
     assert len(drawn) == 5
+
+
+#: The pages of a small site with furo: the root, a guide, the API index, two modules and
+#: their members, a member with sections of its own, in two folders.
+SITE = {
+    "index": "Home\n====\n\n.. toctree::\n   :caption: Start\n\n   guide\n\n"
+             ".. toctree::\n   :caption: Reference\n\n   api/index\n",
+    "guide": "Guide\n=====\n\nA section\n---------\n\ntext\n",
+    "api/index": "API\n===\n\n.. toctree::\n\n   m\n   n\n",
+    "api/m": "m\n=\n\n.. toctree::\n   :hidden:\n\n   m.f\n   m.g\n",
+    "api/n": "n\n=\n\n.. toctree::\n\n   n.h\n",
+    "api/m.f": "m.f\n===\n\nOne\n---\n\ntext\n",
+    "api/m.g": "m.g\n===\n",
+    "api/n.h": "n.h\n===\n",
+}
+
+
+@pytest.mark.slow
+def test_the_drawn_sidebars_are_sphinx_and_furos_own(tmp_path):
+    """A site built with condyle_sidebar has the same HTML, byte for byte, as one whose
+    sidebar Sphinx draws for each page (cut to the same depth)."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("furo", reason="the docs extra (pip install -e '.[docs]')")
+    plain = ("import condyle_sidebar\n\ndef setup(app):\n    app.connect('html-page-context', "
+             "lambda app, *page: condyle_sidebar.shallow_sidebar(None, *page), priority=400)\n")
+    pages = {}
+    for ext in ("condyle_sidebar", "plain_sidebar"):
+        src = tmp_path / ext
+        for name, text in SITE.items():
+            (src / name).parent.mkdir(parents=True, exist_ok=True)
+            (src / f"{name}.rst").write_text(text, encoding="utf-8")
+        (src / "plain_sidebar.py").write_text(plain, encoding="utf-8")
+        (src / "conf.py").write_text(
+            f"import sys\nsys.path[:0] = [{str(src)!r}, {str(DOCS / '_ext')!r}]\n"
+            f"project = 'site'\nhtml_theme = 'furo'\nextensions = [{ext!r}]\n",
+            encoding="utf-8")
+        out = tmp_path / f"{ext}-html"
+        subprocess.run([sys.executable, "-m", "sphinx", "-q", "-W", "-b", "html", str(src),
+                        str(out)], check=True)
+        pages[ext] = {p.relative_to(out).as_posix(): p.read_text(encoding="utf-8")
+                      for p in out.rglob("*.html")}
+    assert set(pages["condyle_sidebar"]) >= {f"{name}.html" for name in SITE}
+    assert pages["condyle_sidebar"] == pages["plain_sidebar"]
+    member = pages["condyle_sidebar"]["api/m.f.html"]
+    assert 'class="toctree-l2 current current-page"' in member  # its module, marked
+    assert "m.f.html" not in member.split("sidebar-tree")[1].split("</nav>")[0]  # cut
