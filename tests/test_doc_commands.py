@@ -1,12 +1,16 @@
 """Every shell command of the README and the guides runs as written, as doctests run the ``>>>``.
 
 Each page's ``sh`` blocks run line by line, in order (a later command may read
-what an earlier one wrote), with ``bash`` in a fresh folder laid out as the
-repository's: ``docs/examples`` (the sample files the commands read) and
-``studies`` copied in, the recordings at ``../shared/data``. ``condyle`` and
-``python`` are this interpreter's. Every command must exit 0, and write
-nothing outside ``demo-output/``: the examples never litter the repository's
-folder.
+what an earlier one wrote), in a fresh folder laid out as the repository's:
+``docs/examples`` (the sample files the commands read) and ``studies`` copied
+in, the recordings at ``../shared/data``. A plain ``condyle ...`` command (no
+shell syntax but a trailing comment) runs in this process, through
+:func:`condyle.cli.main` as ``python -m condyle`` calls it: a process of its
+own would spend a second or more starting and loading the compiled loops again
+(the entry points themselves are tests/test_cli_bad_input.py's). Every other
+command runs with ``bash``, where ``condyle`` and ``python`` are this
+interpreter's. Every command must exit 0, and write nothing outside
+``demo-output/``: the examples never litter the repository's folder.
 
 A command in :data:`KNOWN_FAILING` (a fault of the code, not of the page)
 must fail, and says why. Not run: ``make`` (it builds the environment and runs this suite: what CI
@@ -16,7 +20,9 @@ needs an optional extra which is not installed (:data:`EXTRAS`).
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import io
 import os
 import re
 import shutil
@@ -26,6 +32,7 @@ import sys
 
 import pytest
 
+from condyle.cli import main
 from helpers.paths import REPO
 
 DOCS = REPO / "docs"
@@ -46,6 +53,9 @@ KNOWN_FAILING = {}
 ALLOWED = {"docs", "studies", "demo-output"}
 #: Seconds a command may take (a whole reproduction on a slow machine).
 TIMEOUT = 1800
+#: Characters that make a command need the shell (redirections, pipes, lists, expansions,
+#: globs, quotes and escapes): a ``condyle`` command with any runs with ``bash`` too.
+SHELL_SYNTAX = set("|&;<>()$`\\*?[]{}~!'\"")
 
 
 def shell_commands(path):
@@ -83,6 +93,30 @@ def _shims(folder):
     return folder
 
 
+def in_process_argv(command):
+    """The arguments of a plain ``condyle`` command (its comment dropped), to run in this
+    process; None for any other command, which runs with ``bash``."""
+    words = command.split(" #", 1)[0].split()
+    if not words or words[0] != "condyle" or SHELL_SYNTAX & set("".join(words)):
+        return None
+    return words[1:]
+
+
+def run_in_process(argv, cwd, monkeypatch):
+    """``condyle ARGV`` run in this process in ``cwd``: (exit status, stdout, stderr)."""
+    out = io.TextIOWrapper(io.BytesIO(), encoding="utf-8")  # .buffer, as a real stdout has
+    err = io.StringIO()
+    with monkeypatch.context() as patch:
+        patch.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                status = main(argv)
+            except SystemExit as exc:  # argparse's --help and usage errors
+                status = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+        out.flush()
+    return status, out.buffer.getvalue().decode("utf-8"), err.getvalue()
+
+
 def _name(page):
     return page.name
 
@@ -90,7 +124,7 @@ def _name(page):
 @pytest.mark.parametrize(
     "page", [pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW else p for p in PAGES],
     ids=_name)
-def test_every_shell_command_runs(page, tmp_path, request):
+def test_every_shell_command_runs(page, tmp_path, request, monkeypatch):
     commands = shell_commands(page)
     assert commands, f"{page.name} has no shell command"
     if any("../shared/data" in c or "studies/" in c for c in commands):  # studies read it too
@@ -106,8 +140,12 @@ def test_every_shell_command_runs(page, tmp_path, request):
     for command in commands:
         if _skip_reason(command):
             continue
-        out = subprocess.run(["bash", "-c", command], cwd=work, env=env, text=True,
-                             capture_output=True, timeout=TIMEOUT)
+        argv = in_process_argv(command)
+        if argv is None:
+            out = subprocess.run(["bash", "-c", command], cwd=work, env=env, text=True,
+                                 capture_output=True, timeout=TIMEOUT)
+        else:
+            out = subprocess.CompletedProcess(argv, *run_in_process(argv, work, monkeypatch))
         known = next((why for start, why in KNOWN_FAILING.items() if command.startswith(start)),
                      None)
         if known:
@@ -129,6 +167,28 @@ def test_the_skip_rules():
     assert _skip_reason("condyle fk --theta 1,2,3,4") is None
     found = importlib.util.find_spec("distributed") is not None
     assert (_skip_reason("condyle batch s.toml --dask local") is None) == found
+
+
+def test_plain_condyle_commands_run_in_this_process_and_the_rest_in_bash():
+    assert in_process_argv("condyle finger fk --theta 10,-10,20,30 --degrees   # a note") == [
+        "finger", "fk", "--theta", "10,-10,20,30", "--degrees"]
+    assert in_process_argv("condyle info ../shared/data/hand/recording.tsv") == [
+        "info", "../shared/data/hand/recording.tsv"]
+    for command in ("mkdir -p demo-output", "python -m condyle demo",
+                    "condyle info a.c3d > demo-output/info.txt", "condyle info *.c3d",
+                    "condyle info a.c3d && ls", 'condyle info "a b.c3d"', "condylex info"):
+        assert in_process_argv(command) is None, command
+
+
+def test_an_in_process_command_gives_its_status_and_output(tmp_path, monkeypatch):
+    status, out, err = run_in_process(["finger", "fk", "--theta", "0,0,0,0"], tmp_path,
+                                      monkeypatch)
+    assert status == 0 and out.strip() and not err
+    status, out, err = run_in_process(["finger", "fk", "--no-such-flag"], tmp_path,
+                                      monkeypatch)
+    assert status == 2 and len(err.strip().splitlines()) == 1, err
+    status, out, _ = run_in_process(["--help"], tmp_path, monkeypatch)
+    assert status == 0 and "usage:" in out
 
 
 def test_shell_commands_reads_both_kinds_of_page(tmp_path):
