@@ -7,7 +7,8 @@ not a result. What a study file may say and which jobs a study makes
 (:mod:`condyle.batch.study`, :mod:`condyle.batch.graph`) is read from here; what a
 worker runs for a kind, its run function, is :mod:`condyle.batch.jobs`' (a
 :class:`~condyle.batch.jobs.JobKind`, the declaration and its run function, in
-:data:`~condyle.batch.jobs.JOB_KINDS`), imported only where a job is executed.
+:data:`~condyle.batch.jobs.JOB_KINDS`), which the study reader and the job graph do not
+depend on (``import condyle.batch`` still loads both: the runner needs the run functions).
 """
 
 from __future__ import annotations

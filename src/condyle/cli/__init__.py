@@ -19,6 +19,8 @@ from ..errors import CondyleError
 from ._deprecated import take_notes
 from ._interrupt import INTERRUPT_GRACE, interrupt_guard
 from ._outputs import check_outputs, command_name
+from .finger import ACTIONS
+from .finger import OLD_COMMANDS as FINGER_OLD_COMMANDS
 
 __all__ = ["COMMANDS", "INTERRUPT_GRACE", "OLD_COMMANDS", "build_parser", "main"]
 
@@ -46,9 +48,7 @@ COMMANDS = {
 #: The finger's old top-level commands, left out of ``condyle --help``: the module that
 #: registers each (:func:`condyle.cli.finger.add_old_command`); ``condyle fk`` is
 #: ``condyle finger fk`` with a note (:data:`condyle.cli.finger.OLD_COMMANDS`).
-OLD_COMMANDS = {"fk": "kinematics", "workspace": "kinematics", "ik": "ik",
-                "fit-joint": "fitjoint", "fit-finger": "fitfinger", "track": "fitfinger",
-                "animate": "report"}
+OLD_COMMANDS = {old: ACTIONS[new][0] for old, new in FINGER_OLD_COMMANDS.items()}
 
 _DESCRIPTION = """\
 Kinematics of a finger whose joints move on ellipses (MCP Ad/Ab, MCP, PIP and

@@ -207,11 +207,11 @@ def _thumb(tree):
     """The thumb's movements and segments, on the palm, read from the hand's tree. The
     metacarpal turns on two hinges at the second CMC axis: CMC abduction, then (with a
     coupling ``k``, the tree's) its conjunct pronation about its own -z by ``k`` q1
-    (spatial.walk's ``Rz(-k q1)``), a :class:`ConjunctMovement`."""
+    (kernels.thumb.build's walk, ``Rz(-k q1)``), a :class:`ConjunctMovement`."""
     lim, rest = tree.limits, tree.rest
     names = [m for m in tree.dof_names if m.startswith("thumb_")]
-    # the kernels turn by -q about x and about the second axis (spatial.walk): the tree's
-    # skew joints' axes
+    # the kernels turn by -q about x and about the second axis (kernels.thumb.build's
+    # walk): the tree's skew joints' axes
     moves = [_hinge(names[k], k, tree.joint_of(names[k]).axis, lim[k]) for k in (0, 1)]
     k = pronation_coupling(tree)
     twist = None if k == 0.0 else _hinge(

@@ -319,7 +319,7 @@ def _comment(sk, result):
         lines.append(f" PIP-DIP coupling ({k} on the PIP hinge): worst {v:.6g} rad, "
                      f"{result.coupling_tip_error[k]:.6g} mm at the fingertip.")
     lines += [f" {m.name}: {m.ratio!r} times {m.driver} (a joint equality, exact): the "
-              "metacarpal's conjunct pronation." for m in sk.movements if m.derived]
+              "metacarpal's conjunct pronation." for m in sk.derived_movements]
     for f, p in zip(sk.fingers, sk.prefixes, strict=True):
         lines.append(f" {p or 'finger'}: {f!r}")
     return "\n".join(lines) + "\n"
@@ -360,10 +360,9 @@ def _equalities(root, sk):
         _sub(eq, "joint", name=f"{dip.name}_coupling", joint1=dip.name, joint2=pip.name,
              polycoef=xml_numbers(np.pad(fit.coef, (0, 5 - len(fit.coef)))), solref=solref,
              solimp=solimp)
-    for m in sk.movements:
-        if m.derived:  # the thumb metacarpal's conjunct pronation, k times CMC flexion
-            _sub(eq, "joint", name=f"{m.name}_coupling", joint1=m.name, joint2=m.driver,
-                 polycoef=xml_numbers(conjunct_polycoef(m)), solref=solref, solimp=solimp)
+    for m in sk.derived_movements:  # the thumb's conjunct pronation, k times CMC flexion
+        _sub(eq, "joint", name=f"{m.name}_coupling", joint1=m.name, joint2=m.driver,
+             polycoef=xml_numbers(conjunct_polycoef(m)), solref=solref, solimp=solimp)
 
 
 #: Keyframe times when none are given: frames at this rate, Hz.

@@ -117,7 +117,6 @@ def write_mot(model: Finger | Hand | HandFit | Skeleton, theta: ArrayLike, path:
         raise CondyleError(f"Expected `theta` to have shape (n_frames, ...), got {theta.shape}.")
     n = theta.shape[0]
     keep = np.isfinite(theta.reshape(n, -1)).all(axis=1)
-    columns: dict[str, np.ndarray] = {}
     if base_pose is not None:
         pose = np.asarray(base_pose, dtype=float)
         if pose.shape != (n, 4, 4):
@@ -135,12 +134,10 @@ def write_mot(model: Finger | Hand | HandFit | Skeleton, theta: ArrayLike, path:
         raise CondyleError("Expected `times` to increase.")
     if not keep.any():
         raise CondyleError("No frame to write: every frame has a NaN.")
+    columns = osim_coordinates(sk, theta[keep], None if base_pose is None else pose[keep])
     if base_pose is not None:
-        values = base_osim_values(pose[keep])
-        values[:, :3] = np.unwrap(values[:, :3], axis=0)
-        columns.update(zip(OSIM_BASE_COORDINATES, values.T, strict=True))
-    th = sk.as_theta(theta[keep])
-    columns.update({m.name: th[:, m.finger, m.index] for m in sk.movements})
+        for coordinate in OSIM_BASE_COORDINATES[:3]:  # the base's turns continuous in time
+            columns[coordinate] = np.unwrap(columns[coordinate])
     names = list(columns)
     table = np.column_stack([times[keep], *columns.values()])
     with atomic_write(Path(path)) as fh:

@@ -350,7 +350,7 @@ def _comment(sk, result):
         lines.append(f" Any marker: within {result.max_error:.3g} mm.")
     lines.append(" The PIP-DIP coupling is a CoordinateCouplerConstraint, dip = pip / alpha.")
     lines += [f" {m.name} = {m.ratio!r} {m.driver} (a CoordinateCouplerConstraint): the "
-              "metacarpal's conjunct pronation." for m in sk.movements if m.derived]
+              "metacarpal's conjunct pronation." for m in sk.derived_movements]
     lines += [f" {p or 'finger'}: {f!r}" for f, p in zip(sk.fingers, sk.prefixes, strict=True)]
     return "\n".join(lines) + "\n"
 
@@ -416,7 +416,7 @@ def to_osim(model: Model, path: str | Path, *,
     constraints = element(element(root, "ConstraintSet", name="constraintset"), "objects")
     ties = [(d.name, p.name, coupler_function(sk.fingers[d.finger], f))
             for d, p, f in sk.couplings]  # then the conjunct pronation's, linear
-    ties += [(m.name, m.driver, conjunct_function(m)) for m in sk.movements if m.derived]
+    ties += [(m.name, m.driver, conjunct_function(m)) for m in sk.derived_movements]
     for dependent, independent, function in ties:
         c = element(constraints, "CoordinateCouplerConstraint", name=f"{dependent}_coupling")
         element(c, "isEnforced", "true")

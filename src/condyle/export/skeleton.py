@@ -311,6 +311,11 @@ class Skeleton:
         return tuple(m for m in self.movements if not m.derived)
 
     @property
+    def derived_movements(self):
+        """The movements tied to another (a coupled joint, no state of its own), in order."""
+        return tuple(m for m in self.movements if m.derived)
+
+    @property
     def max_error(self):
         """Worst contact-point error of each movement's polynomials, mm, by movement name."""
         return {m.name: m.motion.max_error for m in self.movements}

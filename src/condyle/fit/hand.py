@@ -291,8 +291,7 @@ def fit_hand(recording: Recording, markers: Mapping[str, Any] | None = None, *,
                                                                       STATIC_POSE_WEIGHT)]
     # The input checked: a first fit compiles the marker kernels in a process of their own,
     # the solves' beside the shared solve's first (joint) steps, which need the points only.
-    records = hand_records_of(hand).records
-    compile_ahead(records[1], records[0])
+    compile_ahead(hand.fingers[0].geometry, hand.thumb.record)  # only their types matter
     # A multi-start over fixed hand sizes (not over the starting hand's): the shared
     # solve has several minima (the hand frame, the scale and the flexions trade off),
     # and the least-cost one of the same starts is the same whatever hand started it.

@@ -2,7 +2,7 @@
 
 The thumb's base frame sits on the first CMC axis (in the trapezium): +z
 along the metacarpal at rest, +y the way flexion moves it, x = y cross z.
-The chain (see :mod:`condyle.kernels.spatial`)::
+The chain (see :mod:`condyle.kernels.thumb`)::
 
     T = Rx(-q1) Tz(d) Ra(q2) Rz(-k q1) Tz(L0 - d) J_abd(q3) Tz(-c2) J_fe(q4) Tz(L1) J_fe(q5) Tz(L2)
 

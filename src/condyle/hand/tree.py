@@ -3,7 +3,7 @@
 The root is the hand frame; the thumb's bodies and each finger's nine hang from it,
 named as the hand's frames (:data:`condyle.hand.points.HAND_FRAME_NAMES`), the degrees of
 freedom as the state (:data:`condyle.hand.points.DOF_NAMES`). The thumb's chain
-(:mod:`condyle.kernels.spatial`)::
+(:mod:`condyle.kernels.thumb`)::
 
     T = Rx(-q1) Tz(d) Ra(q2) Rz(-k q1) Tz(L0 - d) J_abd(q3) Tz(-c2) J_fe(q4) Tz(L1) J_fe(q5) Tz(L2)
 
@@ -58,7 +58,7 @@ def thumb_parts(thumb: Any, parent: str = "hand",
     metacarpal is two bodies: :data:`PRONATION_BODY` turns on the CMC abduction hinge,
     and ``"thumb:cmc_abduction"``, its child at the same origin, on a coupled skew joint
     (no degree of freedom) about ``(0, 0, -sign k)`` by ``|k|`` times CMC flexion
-    (spatial.walk's ``Rz(-k q1)``): every body named as a hand frame is that frame
+    (kernels.thumb.build's walk, ``Rz(-k q1)``): every body named as a hand frame is that frame
     (:meth:`condyle.hand.Hand.frames`, the pronation included). With ``k = 0`` the thumb
     is the ten bodies, ``"thumb:cmc_abduction"`` on the abduction hinge.
     """

@@ -25,6 +25,7 @@ stays there. The start is the Newton solution (clipped into the limits).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -36,7 +37,7 @@ from ..kernels import chain
 from ..kernels.lm_large import LargeRules, Status, damped_diagonal, scaled_gradient, solve_large
 from ..tree.finger import finger_records_of
 from . import engine
-from ._result import IKResult
+from ._result import STATUS_DTYPE, IKResult
 from .arguments import check_targets, resolve_finger
 from .seeds import start_tables
 
@@ -313,13 +314,11 @@ def solve_optimize(finger: Finger, targets: ArrayLike, *, r: float = DEFAULT_R,
     theta = out.reshape(*shape, 4)
     iterations = np.broadcast_to(iters.reshape(*batch, 1), (*batch, n)).reshape(shape)
     # Each point's solve is its trajectory's: its code, and its bound.
-    ended = np.broadcast_to(np.array(statuses, dtype=np.int8).reshape(*batch, 1),
+    ended = np.broadcast_to(np.array(statuses, dtype=STATUS_DTYPE).reshape(*batch, 1),
                             (*batch, n)).reshape(shape)
     res = IKResult.build(finger, theta, targets, limits=lim, method="optimize", tol=tol,
                          iterations=iterations, ended=ended, geometry=geom)
     bound = statuses.count(Status.MAX_ITER)
     note = (f" Solver: {len(statuses) - bound} of {len(statuses)} trajectories converged"
             + (f", {bound} stopped at max_iter={max_iter}" if bound else "") + ".")
-    return IKResult(res.theta, res.tip, res.target, res.residual, res.converged,
-                    res.within_limits, None, res.iterations, "optimize", res.tol,
-                    res.message + note, status=res.status)
+    return dataclasses.replace(res, message=res.message + note)

@@ -36,6 +36,7 @@ keeps the branch:
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -307,6 +308,4 @@ def solve_path(finger: Finger, targets: ArrayLike, theta0: ArrayLike | None = No
     left = int(np.count_nonzero(_steps(theta, theta[0]) > max_jump)) if n else 0
     note = (f" Path: {moved} of {n} points moved onto their predecessor's branch, "
             f"{left} jumps > {np.degrees(max_jump):.3g} degrees left.")
-    return IKResult(out.theta, out.tip, out.target, out.residual, out.converged,
-                    out.within_limits, out.reachable, out.iterations, out.method, out.tol,
-                    out.message + note, status=out.status)
+    return dataclasses.replace(out, message=out.message + note)

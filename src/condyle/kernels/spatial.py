@@ -26,6 +26,7 @@ from .thumb import (
     pack_thumb,
     thumb_frames,
     walk_frames,
+    walk_np,
 )
 
 __all__ = [
@@ -61,8 +62,7 @@ def thumb_points_and_jacobian(t, q, local):
     jac : ndarray, shape (..., k, 3, 5)
         ``d point / d q``, mm/rad.
     """
-    q = np.asarray(q, dtype=float)
-    frames, joints = NUMPY.get(build)[0](pack_thumb(t), *(q[..., k] for k in range(5)))
+    frames, joints = walk_np(t, q)
     F = walk_frames(frames)
     shape = F.shape[:-3]
     joints = [tuple(np.broadcast_to(np.stack(np.broadcast_arrays(*x), axis=-1)

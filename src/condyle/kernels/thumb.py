@@ -47,6 +47,7 @@ __all__ = [
     "pack_thumb",
     "thumb_frames",
     "walk_frames",
+    "walk_np",
 ]
 
 #: The thumb's record fields, in the order the kernels take them.
@@ -173,6 +174,13 @@ def pack_thumb(t):
     return (*t, float(np.cos(t[1])), float(np.sin(t[1])))
 
 
+def walk_np(t, q):
+    """:func:`build`'s ``walk`` on numpy for record ``t`` at ``q (..., 5)`` rad: its frames
+    and its joints, as the walk returns them (no validation)."""
+    q = np.asarray(q, dtype=float)
+    return _walk_np(pack_thumb(t), *(q[..., k] for k in range(5)))
+
+
 def walk_frames(frames):
     """The walk's frames (``build``'s ``walk``, numpy) as an array ``(..., 10, 4, 4)``."""
     shape = np.broadcast(*[np.asarray(x) for x in frames[9][0][0]]).shape
@@ -192,6 +200,4 @@ def thumb_frames(t, q):
     ``t`` is the record (:data:`THUMB_FIELDS`), ``q (..., 5)`` rad; frames in
     the order of :data:`~condyle.geometry.THUMB_FRAME_NAMES`.
     """
-    q = np.asarray(q, dtype=float)
-    frames, _ = _walk_np(pack_thumb(t), *(q[..., k] for k in range(5)))
-    return walk_frames(frames)
+    return walk_frames(walk_np(t, q)[0])
