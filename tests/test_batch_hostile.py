@@ -12,6 +12,7 @@ from condyle.batch import MAX_JOBS, build_jobs, load_study, walk
 from condyle.batch import study as study_module
 from condyle.batch.walk import glob_files
 from condyle.cli import main
+from helpers.optional import require
 
 
 def _files(root, *names):
@@ -134,6 +135,7 @@ def test_bounds_on_study_size_recordings_and_jobs(tmp_path, monkeypatch):
 
 
 def test_cli_hostile_inputs_are_one_line(tmp_path, capsys):
+    require("distributed")  # the address is checked by Dask's own parser
     _files(tmp_path, "a.txt")
     path = _study(tmp_path, SUBJECT)
     assert main(["batch", str(path), "--dask", "not a url"]) == 2
