@@ -416,12 +416,7 @@ class Finger:
         return (jac, tip) if return_tip else jac
 
     def frames(self, theta: ArrayLike) -> np.ndarray:
-        """Every frame of the chain, as transforms to frame 0.
-
-        Parameters
-        ----------
-        theta : array_like, shape (..., 4)
-            Joint angles, rad.
+        """Every frame of the chain at angles ``(..., 4)`` rad, as transforms to frame 0.
 
         Returns
         -------
@@ -432,12 +427,7 @@ class Finger:
         return _chain().frames(self._geometry, as_angles(theta))
 
     def landmarks(self, theta: ArrayLike) -> np.ndarray:
-        """The points a motion-capture system reports, in frame 0.
-
-        Parameters
-        ----------
-        theta : array_like, shape (..., 4)
-            Joint angles, rad.
+        """The points a motion-capture system reports at angles ``(..., 4)`` rad, in frame 0.
 
         Returns
         -------

@@ -251,10 +251,7 @@ class EllipticJoint:
     def transform(self, theta):
         """Homogeneous transform from the distal to the proximal frame.
 
-        Parameters
-        ----------
-        theta : array_like, shape (...)
-            Joint angle, rad.
+        ``theta`` as in :meth:`contact_point`.
 
         Returns
         -------
@@ -277,10 +274,7 @@ class EllipticJoint:
     def derivatives(self, theta):
         """Analytic derivatives with respect to theta.
 
-        Parameters
-        ----------
-        theta : array_like, shape (...)
-            Joint angle, rad.
+        ``theta`` as in :meth:`contact_point`.
 
         Returns
         -------

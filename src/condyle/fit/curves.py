@@ -168,20 +168,9 @@ class EllipseFit(_PlanarModel):
         For ``method="paper"``, the solver of the underdetermined equation.
     centre_fitted, rotated : bool
         Whether the centre / the rotation were fitted.
-    errors : ndarray, shape (n,)
-        The paper's per-point errors.
-    mse : float
-        The paper's MSE.
-    distances : ndarray, shape (n,)
-        Signed orthogonal distances from the ellipse, mm (outside positive).
-    rms : float
-        Their root mean square, mm (``rms_distance`` its deprecated name).
-    success, converged : bool
-        Whether the fit found a valid ellipse / its solver met its tolerance.
-    nfev : int
-        Residual (or equation) evaluations.
-    message : str
-        One line.
+    errors, mse, distances, rms, success, converged, nfev, message
+        The scores and the status, as in :class:`CircleFit` (of the ellipse;
+        ``nfev`` counts the equation's evaluations for ``method="paper"``).
     """
 
     centre: np.ndarray

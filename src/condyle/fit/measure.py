@@ -275,12 +275,8 @@ def ellipse_distance(xy: ArrayLike, axes: ArrayLike, centre: ArrayLike | None = 
     ----------
     xy : array_like, shape (..., 2)
         Points, mm.
-    axes : array_like, shape (2,)
-        Semi-axes ``(a, b)``, mm.
-    centre : array_like, shape (2,), optional
-        Centre, mm (default: the origin).
-    rotation : float
-        Rotation of the ellipse's x axis, rad.
+    axes, centre, rotation
+        The ellipse, as in :func:`ellipse_points`.
 
     Returns
     -------

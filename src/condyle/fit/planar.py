@@ -310,10 +310,8 @@ def fit_ellipse(xy: ArrayLike, centre: ArrayLike | str | None = None, method: st
 
     Parameters
     ----------
-    xy : array_like, shape (n, 2)
-        Points of the trajectory, mm.
-    centre : array_like, shape (2,), optional
-        The centre of rotation, mm; None (or ``"fit"``) fits it.
+    xy, centre
+        The trajectory's points and the centre of rotation, as in :func:`fit_circle`.
     method : {"geometric", "metric", "paper"}
         ``"geometric"`` minimises the orthogonal distances (recovers a known
         ellipse), ``"metric"`` the paper's measure (biased: see
