@@ -18,7 +18,8 @@ import importlib
 
 from ._deprecated import deprecation_note
 
-__all__ = ["ACTIONS", "OLD_COMMANDS", "add_old_command", "register"]
+__all__ = ["ACTIONS", "OLD_COMMANDS", "add_action", "add_old_command", "add_old_commands",
+           "register"]
 
 _HELP = """\
 One finger whose joints move on ellipses (MCP Ad/Ab, MCP, PIP and DIP flexion),
@@ -85,6 +86,16 @@ def register(sub, argv=None):
             fs.add_parser(action, help=line)
 
 
+def add_action(sub, name, action, description):
+    """Add the parser of the finger action ``action``, named ``name``, to ``sub``; return it.
+
+    Its line in the list of commands is the action's in :data:`ACTIONS`;
+    ``description``, its ``--help`` text, is shown as written.
+    """
+    return sub.add_parser(name, help=ACTIONS[action][2], description=description,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def _noted(func, old, new):
     """``func``, noting first that the command ``old`` is spelled ``new`` now."""
     def run(args):
@@ -121,3 +132,21 @@ def add_old_command(sub, add, old):
                           f"{parser.description or ''}")
     parser.set_defaults(func=_noted(parser.get_default("func"), parser.prog, new))
     return parser
+
+
+def add_old_commands(sub, module):
+    """Add the old top-level commands of the actions that ``module`` adds.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The top level's sub-commands.
+    module : str
+        The full name of one of this package's modules (its ``__name__``):
+        every old command of :data:`OLD_COMMANDS` whose action that module adds
+        (:data:`ACTIONS`) is added by :func:`add_old_command`, in that table's order.
+    """
+    for old, action in OLD_COMMANDS.items():
+        name, adder, _ = ACTIONS[action]
+        if f"{__package__}.{name}" == module:
+            add_old_command(sub, getattr(importlib.import_module(module), adder), old)

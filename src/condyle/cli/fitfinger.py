@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from ._common import (
     write_json,
 )
 from ._outputs import STDOUT, add_input, add_output, add_value
-from .finger import add_old_command
+from .finger import add_action, add_old_commands
 
 _FIT_HELP = """\
 Fit a finger to a recording of its five landmarks (metacarpal base, MCP, PIP,
@@ -84,14 +83,12 @@ def _add_fit_options(p):
 
 
 def register(sub):
-    add_old_command(sub, add_fit, "fit-finger")
-    add_old_command(sub, add_track, "track")
+    add_old_commands(sub, __name__)
 
 
 def add_fit(sub, name):
     """Add the finger fit command, named ``name``, to ``sub``; return its parser."""
-    p = sub.add_parser(name, help="fit a finger to landmark recordings",
-                       description=_FIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_action(sub, name, "fit", _FIT_HELP)
     add_input(p, "file", metavar="FILE", help="a recording of the five landmarks")
     add_output(p, "-o", "--output", stdout=True, metavar="OUT.toml",
                help="write the fitted finger (- for stdout; with --model both: OUT.toml "
@@ -108,9 +105,7 @@ def add_fit(sub, name):
 
 def add_track(sub, name):
     """Add the track command, named ``name``, to ``sub``; return its parser."""
-    t = sub.add_parser(name, help="IK of a recorded fingertip path, checked at the PIP and DIP",
-                       description=_TRACK_HELP,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    t = add_action(sub, name, "track", _TRACK_HELP)
     add_input(t, "file", metavar="FILE", help="a recording of the five landmarks")
     add_value(t, "--frames", metavar="A:B", required=True,
               help="the frames to track, 1-based and inclusive (e.g. 3030:3200)")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from ._common import (
 )
 from ._deprecated import MODEL_CHOICES, add_alias, model_type
 from ._outputs import add_input, add_value
-from .finger import add_old_command
+from .finger import add_action, add_old_commands
 
 _HELP = """\
 Fit a circle and/or an ellipse to one joint's trajectory in a plane, and score
@@ -55,13 +54,12 @@ _CURVES = {"elliptic": "ellipse", "circular": "circle", "both": "both"}
 
 
 def register(sub):
-    add_old_command(sub, add_fit_joint, "fit-joint")
+    add_old_commands(sub, __name__)
 
 
 def add_fit_joint(sub, name):
     """Add the fit-joint command, named ``name``, to ``sub``; return its parser."""
-    p = sub.add_parser(name, help="circle and ellipse fits of a joint's trajectory",
-                       description=_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_action(sub, name, "fit-joint", _HELP)
     add_input(p, "file", metavar="FILE", help="a recording, or a CSV with columns x,y (mm)")
     frames = add_value(p, "--frames", metavar="A:B",
                        help="the frames to use, 1-based and inclusive (e.g. 1000:2500; default "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
@@ -20,7 +19,7 @@ from ._common import (
     progress_of,
 )
 from ._outputs import add_input, add_output
-from .finger import add_old_command
+from .finger import add_action, add_old_commands
 
 POINT_COLUMNS = ("x", "y", "z")
 ANGLE_COLUMNS = ("theta1", "theta2", "theta3", "theta4")
@@ -49,13 +48,12 @@ some targets are not solved, unless --strict is given (then 1).
 
 
 def register(sub):
-    add_old_command(sub, add_ik, "ik")
+    add_old_commands(sub, __name__)
 
 
 def add_ik(sub, name):
     """Add the ik command, named ``name``, to ``sub``; return its parser."""
-    p = sub.add_parser(name, help="joint angles for fingertip targets (inverse kinematics)",
-                       description=_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_action(sub, name, "ik", _HELP)
     src = p.add_mutually_exclusive_group(required=True)
     add_input(src, "--targets", metavar="FILE", help="CSV of targets with the header x,y,z (mm)")
     src.add_argument("--trajectory", choices=("heart", "circle", "line", "square"),

@@ -6,7 +6,6 @@ The old top-level ``condyle fk`` and ``condyle workspace`` are the same commands
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
@@ -29,7 +28,7 @@ from ._common import (
     say,
 )
 from ._outputs import add_input, add_output, add_value
-from .finger import add_old_command
+from .finger import add_action, add_old_commands
 
 ANGLE_COLUMNS = ("theta1", "theta2", "theta3", "theta4")
 
@@ -66,14 +65,12 @@ def _finger_and_output(parser, func, output_help):
 
 
 def register(sub):
-    add_old_command(sub, add_fk, "fk")
-    add_old_command(sub, add_workspace, "workspace")
+    add_old_commands(sub, __name__)
 
 
 def add_fk(sub, name):
     """Add the fk command, named ``name``, to ``sub``; return its parser."""
-    p = sub.add_parser(name, help="fingertip positions for joint angles",
-                       description=_FK_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_action(sub, name, "fk", _FK_HELP)
     src = p.add_mutually_exclusive_group(required=True)
     add_input(src, "--angles", metavar="FILE",
               help="CSV of angles with the header theta1,theta2,theta3,theta4")
@@ -86,8 +83,7 @@ def add_fk(sub, name):
 
 def add_workspace(sub, name):
     """Add the workspace command, named ``name``, to ``sub``; return its parser."""
-    w = sub.add_parser(name, help="sample the fingertip workspace (Algorithm 1)",
-                       description=_WS_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    w = add_action(sub, name, "workspace", _WS_HELP)
     w.add_argument("-n", type=int, default=8000, metavar="N",
                    help="number of samples (default: 8000, the paper's)")
     w.add_argument("--seed", type=int, default=None, help="random seed")

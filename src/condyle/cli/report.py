@@ -24,7 +24,7 @@ from ._common import (
     say,
 )
 from ._outputs import add_folder_output, add_input, add_output, add_value
-from .finger import add_old_command
+from .finger import add_action, add_old_commands
 
 #: Where ``condyle demo`` looks for the paper's recordings, relative to the current folder.
 DEMO_DATA = "../shared/data"
@@ -80,15 +80,13 @@ def register(sub):
               help=f"run only these experiments, of: {names}")
     add_quiet_option(r)
     r.set_defaults(func=run_reproduce)
-    add_old_command(sub, add_animate_path, "animate")
+    add_old_commands(sub, __name__)
     _add_demo(sub)
 
 
 def add_animate_path(sub, name):
     """Add the command of a GIF of a solved path, named ``name``, to ``sub``; return its parser."""
-    a = sub.add_parser(name, help="a GIF of the finger following a trajectory",
-                       description=_ANIMATE_HELP,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    a = add_action(sub, name, "animate-path", _ANIMATE_HELP)
     a.add_argument("--trajectory", required=True, choices=TRAJECTORIES,
                    help="the path: the paper's heart or circle, or a line or a square")
     add_finger_option(a)
