@@ -13,25 +13,8 @@ own ``try``, and writes ``report.md``, ``report.html`` (self-contained),
 """
 
 from .paper import PUBLISHED
-from .runner import (
-    EXPERIMENTS,
-    Context,
-    Experiment,
-    Outcome,
-    ReproduceReport,
-    Result,
-    Row,
-    reproduce,
-)
+from .results import Context, Experiment, Outcome, ReproduceReport, Result, Row
+from .runner import EXPERIMENTS, reproduce
 
-__all__ = [
-    "EXPERIMENTS",
-    "PUBLISHED",
-    "Context",
-    "Experiment",
-    "Outcome",
-    "ReproduceReport",
-    "Result",
-    "Row",
-    "reproduce",
-]
+__all__ = ["EXPERIMENTS", "PUBLISHED", "Context", "Experiment", "Outcome", "ReproduceReport",
+           "Result", "Row", "reproduce"]
