@@ -66,14 +66,9 @@ _FIELDS = (*(name for name, _, _ in _JOINTS), *(name for name, _ in _BONES))
 
 
 def write_finger(finger, path):
-    """Write ``finger`` to a TOML file (:func:`format_finger`), atomically.
+    """Write ``finger`` (a :class:`~condyle.finger.Finger`) to the TOML file ``path``, atomically.
 
-    Parameters
-    ----------
-    finger : Finger
-        The finger.
-    path : str or Path
-        The output file (``.toml`` by convention).
+    ``path`` is a str or Path (``.toml`` by convention); the text is :func:`format_finger`'s.
     """
     atomic_write_text(path, format_finger(finger))
 

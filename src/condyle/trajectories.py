@@ -133,7 +133,7 @@ def line(*, start=-20.0, stop=20.0, n=41, y=50.0, z=50.0):
     Returns
     -------
     ndarray, shape (n, 3)
-        The points, mm.
+        The points from ``start`` to ``stop``, mm.
 
     Examples
     --------
