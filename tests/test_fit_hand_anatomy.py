@@ -19,6 +19,12 @@ START_ANGLE_TOL = np.radians(3.0)  # rms over frames, each angle, between starti
 START_LENGTH_TOL = 0.02  # relative
 #: Frames of the hand recording the starts are compared on.
 RECORDING_FRAMES = 2000
+#: A fit whose starts are compared on a subset of the frames against one comparing them on
+#: every frame (the same problem, each solve ended by its own tolerance): relative length
+#: and rms, rms over frames of each finger's angle, rad (the thumb's, less determined, within
+#: START_ANGLE_TOL: on this truth 2.5 degrees of its MCP flexion, at the same rms to 1e-4).
+SUBSET_LENGTH_TOL = 0.005
+SUBSET_ANGLE_TOL = np.radians(0.5)
 #: How much worse (rad) the worst angle of a static-calibrated fit may be than a plain one's.
 STATIC_ANGLE_MARGIN = np.radians(0.25)
 # rms over frames and the fingers' flexions under skin sliding; and the worst single
@@ -116,6 +122,23 @@ def test_the_start_does_not_decide_on_the_hand_recording(data_dir, elliptic):
     fits = [fit_hand(rec, hand=Hand.from_anthropometry(L, L * 85 / 190, elliptic=elliptic),
                      frames=slice(0, RECORDING_FRAMES), errors=False) for L in (170, 210)]
     assert_agree(fits)
+
+
+@pytest.mark.slow
+def test_starts_compared_on_a_subset_reach_the_same_minimum(monkeypatch, hand_recording, fit):
+    # 160 moving frames in the shared problem: every one by default (fewer than twice
+    # START_FRAMES); with 40 the starts are compared on a quarter of them, their priors
+    # weighted as a quarter's, and the best goes on with every frame.
+    import condyle.fit.hand as fit_module
+
+    monkeypatch.setattr(fit_module, "START_FRAMES", 40)
+    sub = fit_hand(hand_recording[0], errors=False)
+    assert sub.success and sub.nfev["shared"] > 0
+    rms = np.sqrt(np.nanmean((sub.angles - fit.angles) ** 2, axis=0))
+    assert rms[5:].max() < SUBSET_ANGLE_TOL, np.degrees(rms)
+    assert rms[:5].max() < START_ANGLE_TOL, np.degrees(rms)
+    assert hand_length(sub.hand) == pytest.approx(hand_length(fit.hand), rel=SUBSET_LENGTH_TOL)
+    assert sub.rms == pytest.approx(fit.rms, rel=SUBSET_LENGTH_TOL)
 
 
 def assert_agree(fits):

@@ -140,3 +140,16 @@ def test_each_start_runs_the_starts_on_threads_in_order(monkeypatch):
 
     with pytest.raises(condyle.CondyleError, match="no fit from 170 mm"):
         each_start(fails, (170.0,))
+
+
+def test_start_subset_spreads_the_compared_frames():
+    from condyle.fit.hand import START_FRAMES, start_subset
+
+    # Fewer than twice START_FRAMES moving frames: every frame, static ones included.
+    np.testing.assert_array_equal(start_subset(2 * START_FRAMES - 1, 2 * START_FRAMES + 4),
+                                  np.arange(2 * START_FRAMES + 4))
+    pick = start_subset(1000, 1010)
+    assert len(pick) == START_FRAMES + 10
+    assert pick[0] == 0 and pick[START_FRAMES - 1] == 999  # the first and last moving frames
+    assert np.all(np.diff(pick[:START_FRAMES]) >= 4)  # evenly spread, not the first 200
+    np.testing.assert_array_equal(pick[START_FRAMES:], np.arange(1000, 1010))  # every static

@@ -119,6 +119,19 @@ POSE_START_LENGTH = 190.0
 STATIC_POSE_DEG = (10.0, 10.0, 0.0, 10.0, 10.0) + (0.0,) * 16
 #: Fewest static frames with a hand frame that calibrate a hand.
 MIN_STATIC_FRAMES = 5
+#: Moving frames the starts are compared on (evenly spaced over the shared problem's), where
+#: it has at least twice as many: the least-cost start then goes on with every frame.
+START_FRAMES = 200
+
+
+def start_subset(m, total):
+    """The shared problem's frames the starts are compared on, indices ``(k,)`` of its
+    ``total`` frames: :data:`START_FRAMES` of its ``m`` moving ones, evenly spaced (every
+    one where it has fewer than twice as many), and any static frames after them."""
+    if m < 2 * START_FRAMES:
+        return np.arange(total)
+    return np.r_[np.linspace(0, m - 1, START_FRAMES).astype(int), np.arange(m, total)]
+
 
 def _rms(res):
     d2 = np.sum(res**2, axis=-1)
@@ -216,10 +229,17 @@ def fit_hand(recording: Recording, markers: Mapping[str, Any] | None = None, *,
         The hand lengths (:func:`hand_length`, mm) the shared solve starts from, the
         starting hand scaled to each, every frame relaxed; with the anatomical
         coupling one more start, at :data:`POSE_START_LENGTH`, begins each frame's
-        digits at their least-cost poses (:data:`START_POSES_DEG`). The least-cost
-        solve is kept; its frames' digits are then solved afresh from those poses, each
-        kept where it costs less (:func:`~condyle.fit.hand_solve.start_states`), and it
-        goes on from them.
+        digits at their least-cost poses (:data:`START_POSES_DEG`). The starts are
+        compared on :data:`START_FRAMES` of the shared problem's frames, evenly spaced
+        (on every frame where it has fewer than twice as many), the shared priors
+        weighted to the subset's share of the frames; the least-cost solve is kept (its
+        cost is ``HandFit.nfev["start_costs"]``'s), every frame is solved from its
+        nearest compared frame's state, the digits afresh from those poses, each kept
+        where it costs less (:func:`~condyle.fit.hand_solve.start_states`), and it goes
+        on from them with every frame, by projected steps alone. (On the hand
+        recording's first 1000 frames the fit's CPU time fell from 25 to 14 s, the
+        elliptic and the circular hand each ending nearer a solve run to 1e-10 than
+        with the starts compared on every frame: ``benchmarks/hand_fit.py``.)
     errors : bool
         Estimate the standard errors (:mod:`condyle.fit.hand_uncertainty`).
     static : Recording, or slice or array of int, optional
@@ -295,6 +315,11 @@ def fit_hand(recording: Recording, markers: Mapping[str, Any] | None = None, *,
     # A multi-start over fixed hand sizes (not over the starting hand's): the shared
     # solve has several minima (the hand frame, the scale and the flexions trade off),
     # and the least-cost one of the same starts is the same whatever hand started it.
+    # The starts are compared on an evenly spaced subset of the frames
+    # (:data:`START_FRAMES`); the best goes on with every frame.
+    m = len(shared_idx)
+    pick = start_subset(m, len(obs))
+
     def solve_from(start):
         length, posed = start
         factor = length / hand_length(hand)
@@ -304,12 +329,16 @@ def fit_hand(recording: Recording, markers: Mapping[str, Any] | None = None, *,
                                           for f in model.frames])
         model.size_offset = float(np.log(factor))
         g0 = start_parameters(base, model.frames, local[framed], None)
-        q0 = q_start.copy()
+        q0 = q_start[pick]
+        moving = pick < m
         if posed:  # the moving frames (any static ones after them keep their pose)
-            m = len(shared_idx)
-            q0[:m] = start_states(model, g0, start_poses(base), obs[:m], seen[:m])
-        g, q_shared, sol1 = solve_shared(model, g0, q0, obs, seen, state_weight=weight)
-        return model, g, q_shared, sol1, g0, factor, q0
+            q0[moving] = start_states(model, g0, start_poses(base), obs[pick[moving]],
+                                      seen[pick[moving]])
+        g, q_sub, sol1 = solve_shared(model, g0, q0, obs[pick], seen[pick],
+                                      state_weight=np.take(weight, pick) if np.ndim(weight)
+                                      else weight,
+                                      prior_weight=np.sqrt(len(pick) / len(obs)))
+        return model, g, q_sub, sol1, g0, factor, q0
 
     # The posed start where it is needed: with the anatomical coupling every relaxed start
     # of a synthetic truth ended at a far minimum; with the contact coupling they reached
@@ -319,22 +348,31 @@ def fit_hand(recording: Recording, markers: Mapping[str, Any] | None = None, *,
     tried = each_start(solve_from, [(float(L), False) for L in starts] + posed)
     costs = [t[3][2] for t in tried]
     # the first of the least cost
-    model, g, q_shared, sol1, g0, factor, q0 = min(tried, key=lambda t: t[3][2])
+    best = min(range(len(tried)), key=lambda k: tried[k][3][2])
+    model, g, q_shared, sol1, g0, factor, q0 = tried[best]
+    subset = len(pick) < len(obs)
+    if subset:  # every frame from its nearest compared frame's state, at the best's g
+        q0 = q_start.copy()
+        if best >= len(starts):  # the posed start: every moving frame's least-cost poses
+            q0[:m] = start_states(model, g0, start_poses(model.hand(g0)), obs[:m], seen[:m])
+        near = np.abs(np.arange(len(obs))[:, None] - pick[None]).argmin(axis=1)
+        q_shared, _ = solve_states(model, g, q_shared[near], obs, seen, q_prior=q0,
+                                   state_weight=weight)
     # The best start's moving frames solved afresh from the starting poses with its shared
     # parameters, each digit of each frame kept where it costs less: a digit the solve
     # left on a far branch (on the hand recording, the circular hand's thumb in 6 of 1000
     # frames, which held the hand frame and the thumb's offsets in a minimum 89 mm^2 above
     # the near one, the thumb's angles 4 degrees rms off).
-    m = len(shared_idx)
     before = digit_costs(model, g, q_shared[:m], obs[:m], seen[:m])
     q_shared[:m], after = start_states(model, g, start_poses(model.hand(g)), obs[:m],
                                        seen[:m], q=q_shared[:m], q_costs=before,
                                        return_costs=True)
     gain = float(before.sum() - after.sum())
-    if not sol1[0] or gain > SHARED_FTOL * sol1[2]:
-        # the best start goes on, to its criterion or a second bound
+    if subset or not sol1[0] or gain > SHARED_FTOL * sol1[2]:
+        # the best start goes on (with every frame), to its criterion or a second bound
         g, q_shared, more = solve_shared(model, g0, q0, obs, seen, g_start=g,
-                                         q_start=q_shared, state_weight=weight)
+                                         q_start=q_shared, state_weight=weight,
+                                         **({"joint_iter": 0} if subset else {}))
         sol1 = (more[0], sol1[1] + more[1], more[2])
     t_shared = time.perf_counter() - t_start
     # Every frame with a hand frame, started from the nearest frame of the shared solve.

@@ -135,8 +135,9 @@ def _offset_bounds(model):
     return lo, hi
 
 
-def _prior(model, g, g0):
-    """The shared parameters' priors: residuals ``(p,)`` and Jacobian ``(p, n_shared)``.
+def _prior(model, g, g0, weight=1.0):
+    """The shared parameters' priors: residuals ``(p,)`` and Jacobian ``(p, n_shared)``,
+    each times ``weight``.
 
     Each offset is pulled toward its start (:data:`OFFSET_PRIOR`) and held on its
     segment's dorsal skin (:func:`_offset_bounds`, a one-sided penalty): a marker slid
@@ -158,10 +159,11 @@ def _prior(model, g, g0):
     J[k + np.arange(5), 7 + np.arange(5)] = LENGTH_PRIOR
     J[k + 5 + np.arange(k), 12 + np.arange(k)] = OFFSET_BOUND_WEIGHT * (below | above).ravel()
     J[-1, 6] = SIZE_PRIOR
-    return r, J
+    return weight * r, weight * J
 
 
-def _shared_system(model, g, g0, q, q_prior, obs, valid, state_weight=STATE_PRIOR):
+def _shared_system(model, g, g0, q, q_prior, obs, valid, state_weight=STATE_PRIOR,
+                   prior_weight=1.0):
     """The shared solve's rows at ``(g, q)``, the markers' apart from the penalties'.
 
     Returns the marker rows ``r_m (n, 3 n_m)`` (zero where unseen), their Jacobians by
@@ -177,7 +179,7 @@ def _shared_system(model, g, g0, q, q_prior, obs, valid, state_weight=STATE_PRIO
     Jq_m = (Jq_m * mask[..., None]).reshape(n, -1, _N_DOF)
     Jg_m = (Jg_m * mask[..., None]).reshape(n, -1, model.n_shared)
     r_p, J_p = _penalty_rows(model.records(g), q, q_prior, state_weight)
-    rp, Jp = _prior(model, g, g0)
+    rp, Jp = _prior(model, g, g0, prior_weight)
     cost = float(np.sum(r_m**2) + np.sum(r_p**2) + rp @ rp)
     return r_m, Jq_m, Jg_m, r_p, J_p, rp, Jp, cost
 
@@ -202,7 +204,8 @@ def _reduced(system):
 
 
 def solve_shared(model, g0, q0, obs, valid, g_start=None, q_start=None,
-                 state_weight=STATE_PRIOR, max_iter=None):
+                 state_weight=STATE_PRIOR, max_iter=None, joint_iter=SHARED_JOINT_ITER,
+                 prior_weight=1.0):
     """Shared parameters and the states of ``obs``'s frames, by variable projection.
 
     Every iteration solves each frame's states to convergence for the current shared
@@ -212,10 +215,19 @@ def solve_shared(model, g0, q0, obs, valid, g_start=None, q_start=None,
     step in everything, one damping for all frames, stalls: the thumb's Gauss-Newton
     model in a few frames fails and holds back every other frame's step. Done when an
     accepted step lowers the cost by less than :data:`SHARED_FTOL` of it (the loop, its
-    damping and its stopping rules: :func:`condyle.kernels.lm_large.solve_large`)."""
+    damping and its stopping rules: :func:`condyle.kernels.lm_large.solve_large`).
+
+    The first ``joint_iter`` steps are joint ones (a start from a guess: the states move
+    with the shared parameters); a solve going on from a near point takes projected ones
+    alone (there joint ones, one damping for every frame, were mostly rejected).
+    ``prior_weight`` multiplies the shared parameters' priors' rows: ``sqrt(k / n)`` for
+    ``k`` frames of a problem of ``n`` (:data:`condyle.fit.hand.START_FRAMES`), whose cost
+    is then about ``k / n`` of the whole's, the priors' share the same (unscaled, they
+    pull a subset's minimum away from the whole's). Returns the shared parameters, the
+    states and ``(done, iterations, cost)``."""
     g = (g0 if g_start is None else g_start).copy()
     q = (q0 if q_start is None else q_start).copy()
-    system = _shared_system(model, g, g0, q, q0, obs, valid, state_weight)
+    system = _shared_system(model, g, g0, q, q0, obs, valid, state_weight, prior_weight)
     ridge = LM_DIAG_FLOOR * np.eye(_N_DOF)
     steps = [0]
 
@@ -225,7 +237,7 @@ def solve_shared(model, g0, q0, obs, valid, g_start=None, q_start=None,
     def trial(point, system, reduced, lam):
         (g, q), (Hqq, Hgq, Jqr, Hgg, Jgr) = point, reduced
         steps[0] += 1
-        joint = steps[0] <= SHARED_JOINT_ITER
+        joint = steps[0] <= joint_iter
         # Joint steps damp the frames' blocks too; projected ones solve them afresh.
         Hqq = damp(Hqq, lam, LM_DIAG_FLOOR) if joint else Hqq + ridge
         X = np.linalg.solve(Hqq, np.concatenate([np.swapaxes(Hgq, 1, 2), Jqr], axis=2))
@@ -240,7 +252,8 @@ def solve_shared(model, g0, q0, obs, valid, g_start=None, q_start=None,
         else:
             q_new, _ = solve_states(model, g_new, q, obs, valid, q_prior=q0,
                                     state_weight=state_weight)
-        sys_new = _shared_system(model, g_new, g0, q_new, q0, obs, valid, state_weight)
+        sys_new = _shared_system(model, g_new, g0, q_new, q0, obs, valid, state_weight,
+                                 prior_weight)
         return (g_new, q_new), sys_new[-1], sys_new, 0.0, None
 
     rules = LargeRules(SHARED_MAX_ITER if max_iter is None else max_iter, SHARED_FTOL,
