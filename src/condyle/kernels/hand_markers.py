@@ -172,9 +172,14 @@ if _NB is not None:
             r[row + m + c] = wl * pen[c] * beyond
             J[row + m + c, c] = wl * pen[c] if beyond != 0.0 else 0.0
 
-    @called
+    @jit
     def _point(ga, x, f, o, p, P, R, J):  # pragma: no cover - compiled
-        # A digit's point: the thumb's (5 angles, its packed record) or a finger's.
+        # A digit's point: the thumb's (5 angles, its packed record) or a finger's. Inlined
+        # (a branch and a call, nothing to compile twice): called, it was a second call
+        # per point. On benchmarks/compare.py's hand-solve, in one run (load 8, CPU):
+        # 1.38 -> 1.28 times the base's, the loops' compile 11.7 -> 11.6 s. Inlining the
+        # two digits' points too, 1.20 times at 38.5 s of compile; everything, as the
+        # base had it, 310 s of compile.
         if x.shape[0] == 5:
             _thumb_point(ga, x, f, o, p, P, R, J)
         else:
