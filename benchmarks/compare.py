@@ -26,7 +26,9 @@ digests are compared): ``fk``, the paper's elliptic finger's ``Finger.fk``;
 ``hand-fit``, ``fit_hand`` of the hand recording's first frames as
 ``benchmarks/hand_fit.py`` calls it: the hand fit itself changed between the
 default base and now (anatomical limits, skin-marker bounds, several starts),
-so this ratio is also the cost of that change; ``hand-solve``, its like-for-like
+so this ratio is also the cost of that change; ``hand-fit-one``, the same fit from the
+base's one start (``starts`` the default hand's own length, where the tree has them: the
+multi-start's work left out, the rest of the change in); ``hand-solve``, its like-for-like
 part: the per-frame solve of every digit (``hand_fit.condyle_states``) of a
 synthetic recording of the same anthropometric hand, from near each true pose
 (each tree bounds it by its own joint limits, which contain the poses).
@@ -67,7 +69,8 @@ BOOTSTRAP = 2000
 LEVEL = 0.95
 SEED = 0
 #: Workloads, in order, with the runs of each in one process (the shortest is kept).
-WORKLOADS = {"fk": 7, "ik": 5, "finger-fit": 1, "hand-fk": 3, "hand-fit": 1, "hand-solve": 3}
+WORKLOADS = {"fk": 7, "ik": 5, "finger-fit": 1, "hand-fk": 3, "hand-fit": 1, "hand-fit-one": 1,
+             "hand-solve": 3}
 #: Sizes: poses of ``fk``, targets of ``ik``, hands of ``hand-fk``, frames of the hand fit and
 #: of the synthetic hand recording.
 FK_POSES = 4_000_000
@@ -185,6 +188,25 @@ def _hand_fit():
         fit_hand(rec, frames=slice(0, HAND_FRAMES)).rms)
 
 
+def _hand_fit_one():
+    import inspect
+
+    import condyle.io as cio
+    from condyle.fit.hand import fit_hand
+
+    # One start, the base's: the default hand as it is (a tree with starts scales it to
+    # each of them; its own length scales it by one).
+    kw = {}
+    if "starts" in inspect.signature(fit_hand).parameters:
+        from condyle.fit.hand import hand_length
+
+        kw["starts"] = (hand_length(_hand()),)
+    rec = cio.read_recording(DATA / "hand" / "recording.tsv")
+    fit_hand(rec, frames=slice(0, 20), **kw)  # kernels loaded untimed
+    return _digest(rec.markers[:HAND_FRAMES]), lambda: float(
+        fit_hand(rec, frames=slice(0, HAND_FRAMES), **kw).rms)
+
+
 def _hand_solve():
     from types import SimpleNamespace
 
@@ -206,7 +228,7 @@ def _hand_solve():
 
 
 MAKERS = {"fk": _fk, "ik": _ik, "finger-fit": _finger_fit, "hand-fk": _hand_fk,
-          "hand-fit": _hand_fit, "hand-solve": _hand_solve}
+          "hand-fit": _hand_fit, "hand-fit-one": _hand_fit_one, "hand-solve": _hand_solve}
 
 
 def child(names, expect):

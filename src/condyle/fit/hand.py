@@ -238,8 +238,10 @@ def fit_hand(recording: Recording, markers: Mapping[str, Any] | None = None, *,
         where it costs less (:func:`~condyle.fit.hand_solve.start_states`), and it goes
         on from them with every frame, by projected steps alone. (On the hand
         recording's first 1000 frames the fit's CPU time fell from 25 to 14 s, the
-        elliptic and the circular hand each ending nearer a solve run to 1e-10 than
-        with the starts compared on every frame: ``benchmarks/hand_fit.py``.)
+        elliptic and the circular hand each ending nearer the best start's solve run to
+        a relative decrease of 1e-10 than with the starts compared on every frame.
+        Unscaled, the priors weigh four times as much on a fifth of the frames: the
+        subset's minimum was another, 50 mm^2 above.)
     errors : bool
         Estimate the standard errors (:mod:`condyle.fit.hand_uncertainty`).
     static : Recording, or slice or array of int, optional
