@@ -240,7 +240,7 @@ def fit_hand(recording: Recording, markers: Mapping[str, Any] | None = None, *,
         recording's first 1000 frames the fit's CPU time fell from 25 to 14 s, the
         elliptic and the circular hand each ending nearer the best start's solve run to
         a relative decrease of 1e-10 than with the starts compared on every frame.
-        Unscaled, the priors weigh four times as much on a fifth of the frames: the
+        Unscaled, the priors weigh four times as much on a quarter of the frames: the
         subset's minimum was another, 50 mm^2 above.)
     errors : bool
         Estimate the standard errors (:mod:`condyle.fit.hand_uncertainty`).
