@@ -197,6 +197,22 @@ def test_the_posed_start_finds_the_near_minimum_with_the_anatomical_coupling():
 
 
 @pytest.mark.slow
+def test_the_posed_start_compared_on_a_subset_goes_on_from_its_poses(monkeypatch):
+    # As above, the starts compared on 60 of the 240 moving frames: the posed one is still
+    # the least-cost, and every frame of it goes on from its digits' least-cost poses.
+    import condyle.fit.hand as fit_module
+
+    monkeypatch.setattr(fit_module, "START_FRAMES", 60)
+    rec, truth, _, _, q = synthetic(np.random.default_rng(7), n=300, coupling="anatomical")
+    fit = fit_hand(rec, hand=Hand.from_anthropometry(190.0, 85.0).replace(coupling="anatomical"),
+                   errors=False)
+    costs = fit.nfev["start_costs"]
+    assert len(costs) == len(START_LENGTHS) + 1 and costs[-1] == min(costs), costs
+    err = np.sqrt(np.mean((fit.angles - truth.to_anatomical(q))[:, FLEXIONS] ** 2, axis=0))
+    assert err.max() < TRUTH_WORST_ANGLE_TOL, np.degrees(err)
+
+
+@pytest.mark.slow
 def test_a_static_trial_calibrates():
     from condyle.fit.hand import STATIC_POSE_DEG
     from helpers.hand import static_trial
