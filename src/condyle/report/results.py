@@ -180,6 +180,12 @@ class Experiment:
         Data files it reads from the data folder (none: a simulation).
     label : str
         A few words for the table's first column (default: the title).
+    aside : callable, optional
+        The experiment's computing alone, ``aside(data_dir) -> computed``: a module-level
+        function that writes nothing and returns something picklable, so that the runner
+        may call it in a second process beside the other experiments
+        (:func:`condyle.report.runner.reproduce`). With it, ``run(ctx, computed)`` writes
+        the section from what it returned; without it (most), ``run(ctx)`` does both.
     """
 
     name: str
@@ -187,6 +193,7 @@ class Experiment:
     run: Callable
     needs: tuple = ()
     label: str = ""
+    aside: Callable | None = None
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,9 @@ run here, and their sections write what they give (``run_leap_circle``, ``run_le
 ``run_ik_heart``, ``run_ik_circle``, ``run_hand``). :func:`reproduce` runs
 them in order: one whose data is absent is
 *skipped* with the reason, one that raises is *failed* with the reason, and
-the others run regardless. It then writes ``report.md``, ``report.html``
+the others run regardless. An experiment with an ``aside`` (the hand: its fits, the
+report's longest computing) is computed meanwhile in a second process, where a core is
+free for it (:func:`reproduce`). It then writes ``report.md``, ``report.html``
 (self-contained) and ``results.json`` beside the figures
 (:mod:`condyle.report.writing`), and returns a
 :class:`~condyle.report.results.ReproduceReport` whose ``success`` says
@@ -17,6 +19,9 @@ whether every experiment that could run did. The report's parts are in
 
 from __future__ import annotations
 
+import contextlib
+import pickle
+import signal
 import sys
 import time
 import traceback
@@ -61,6 +66,7 @@ __all__ = [
     "ReproduceReport",
     "Result",
     "Row",
+    "hand_fits",
     "reproduce",
     "run_experiment",
     "run_hand",
@@ -72,6 +78,9 @@ __all__ = [
 
 #: Lines of a traceback kept in the report for an unexpected error.
 TRACEBACK_LINES = 12
+#: Cores this process must have for the experiments' asides to run in a second process
+#: (on one core they run here, in turn: a second process would only take turns with this one).
+ASIDE_MIN_CORES = 2
 
 
 def _run_leap(ctx, name):
@@ -125,16 +134,44 @@ def run_ik_circle(ctx):
     return _run_ik(ctx, "circle")
 
 
-def run_hand(ctx):
-    """Fit the hand recording with elliptic and with circular joints, and validate the fit."""
+def hand_fits(data_dir):
+    """The hand recording fitted with elliptic and with circular joints, and validated.
+
+    The hand experiment's computing, which writes nothing: the ``aside`` of its
+    :class:`Experiment`, run beside the other experiments in a second process by
+    :func:`reproduce` (the report's longest: its own kernels to compile, then the fits).
+
+    Parameters
+    ----------
+    data_dir : str or Path
+        The data folder holding the hand recording
+        (:data:`condyle.experiments.hand.RECORDING`).
+
+    Returns
+    -------
+    tuple of (HandExperiment, HandValidation)
+        The recording's first :data:`~condyle.report.hand.REPORT_FRAMES` frames fitted
+        (:func:`condyle.experiments.hand.run_hand_experiment`) and validated
+        (:func:`condyle.fit.hand_validate.validate_hand`).
+    """
     # lazy: experiments.hand, fit.hand_validate, io load numba's kernels, only when this runs
     from ..experiments.hand import RECORDING, run_hand_experiment
     from ..fit.hand_validate import validate_hand
     from ..io import read_recording
 
     frames = slice(0, REPORT_FRAMES)
-    exp = run_hand_experiment(ctx.data(RECORDING), frames=frames)
-    val = validate_hand(read_recording(ctx.data(RECORDING)), frames=frames)
+    path = Path(data_dir) / RECORDING
+    exp = run_hand_experiment(path, frames=frames)
+    val = validate_hand(read_recording(path), frames=frames)
+    return exp, val
+
+
+def run_hand(ctx, fits=None):
+    """Fit the hand recording with elliptic and with circular joints, and validate the fit.
+
+    ``fits``: :func:`hand_fits` of the data folder, computed elsewhere (default: here).
+    """
+    exp, val = hand_fits(ctx.data_dir) if fits is None else fits
     return hand_section(ctx, exp, val)
 
 
@@ -160,7 +197,8 @@ EXPERIMENTS = (
                label="animation"),
     # Beyond the paper: the whole hand (condyle.report.hand).
     Experiment("hand", "Beyond the paper: the hand", run_hand,
-               needs=("hand/recording.tsv",), label="hand (beyond the paper)"),
+               needs=("hand/recording.tsv",), label="hand (beyond the paper)",
+               aside=hand_fits),
 )
 
 
@@ -195,14 +233,26 @@ def _reason(exc, experiment, data_dir):
     return reason
 
 
-def run_experiment(experiment, ctx):
-    """Run one experiment in its own ``try``; return its :class:`Outcome`."""
+def run_experiment(experiment, ctx, computed=None):
+    """Run one experiment in its own ``try``; return its :class:`Outcome`.
+
+    ``computed``: for an experiment with an ``aside``, the future of that aside run in
+    another process (:func:`reproduce`'s), whose result or error is the experiment's
+    own, and whose seconds count in its time; without it the aside runs here.
+    """
     missing = _missing(experiment, ctx.data_dir)
     if missing:
         return Outcome(experiment, SKIPPED, missing)
     start = time.perf_counter()
     try:
-        result = experiment.run(ctx)
+        if experiment.aside is None:
+            result = experiment.run(ctx)
+        elif computed is None:
+            result = experiment.run(ctx, experiment.aside(ctx.data_dir))
+        else:
+            value, seconds = computed.result()
+            start = time.perf_counter() - seconds  # its time: the aside's, then the section's
+            result = experiment.run(ctx, value)
         if not isinstance(result, Result):
             raise TypeError(f"experiment returned {type(result).__name__}, not Result")
     except Exception as exc:  # one experiment's failure must not stop the others
@@ -252,6 +302,14 @@ def reproduce(data_dir=None, out_dir="condyle-report", *, experiments=None, prog
         The outcomes and the files written; ``success`` is False when any
         experiment failed (the report is written all the same).
 
+    Notes
+    -----
+    On two cores or more, the experiments with an ``aside`` (the hand's fits) are
+    computed in a second process from the start, beside the others run here in order;
+    each is written here in its turn, with the same numbers as run here (its kernels,
+    its own, go through the same disk cache). On one core, or with nothing else to run,
+    everything runs here.
+
     Raises
     ------
     CondyleError
@@ -289,22 +347,104 @@ def reproduce(data_dir=None, out_dir="condyle-report", *, experiments=None, prog
 
 
 def _run_all(chosen, ctx, outcomes, log, progress=False):
-    """Run ``chosen`` in order into ``outcomes``: a line each (``log``), a bar over them."""
+    """Run ``chosen`` in order into ``outcomes``: a line each (``log``), a bar over them.
+
+    The asides are started first, in a second process (:func:`_start_asides`); each
+    experiment's end is said in order, an aside's start as it starts.
+    """
     with progress_bar(progress, len(chosen), desc="reproduce", unit="experiment") as bar:
         def say(line):
             if log is not None:
                 with bar.external_write_mode(file=sys.stderr):  # the line above the bars
                     log(line)
 
-        for i, experiment in enumerate(chosen, start=1):
-            tag = f"[{i}/{len(chosen)}] {experiment.name}"
-            bar.set_postfix_str(experiment.name)
-            say(f"{tag}: {experiment.title} ...")
-            outcome = run_experiment(experiment, ctx)
-            tail = f" ({outcome.reason})" if outcome.reason else ""
-            say(f"{tag}: {outcome.status} in {outcome.seconds:.1f} s{tail}")
-            outcomes.append(outcome)
-            bar.update(1)
+        def tag(i):
+            return f"[{i + 1}/{len(chosen)}] {chosen[i].name}"
+
+        pool, beside = _start_asides(chosen, ctx)
+        try:
+            for i in beside:
+                say(f"{tag(i)}: {chosen[i].title} ... (in a second process, beside the others)")
+            for i, experiment in enumerate(chosen):
+                bar.set_postfix_str(experiment.name)
+                if i not in beside:
+                    say(f"{tag(i)}: {experiment.title} ...")
+                outcome = run_experiment(experiment, ctx, beside.get(i))
+                tail = f" ({outcome.reason})" if outcome.reason else ""
+                say(f"{tag(i)}: {outcome.status} in {outcome.seconds:.1f} s{tail}")
+                outcomes.append(outcome)
+                bar.update(1)
+        except BaseException:
+            if pool is not None:
+                pool.terminate()  # interrupted: the second process is killed, not waited for
+            raise
+        if pool is not None:
+            pool.shutdown()
+
+
+def _start_asides(chosen, ctx):
+    """The asides of ``chosen`` started in a second process: ``(pool, {index: future})``.
+
+    Only where that saves time: :data:`ASIDE_MIN_CORES` cores or more, and another
+    experiment to run here meanwhile; one whose data is missing is not started (it is
+    skipped). Otherwise, or if no process can start, ``(None, {})``: all run here.
+    The process is :mod:`condyle.batch`'s pool's, which dies with this one; it compiles
+    its own kernels into the disk cache this one uses (:mod:`condyle.kernels.cache`).
+    """
+    picks = [i for i, e in enumerate(chosen)
+             if e.aside is not None and _missing(e, ctx.data_dir) is None]
+    if not picks or len(picks) == len(chosen):
+        return None, {}
+    # lazy: condyle.batch's package loads its study runner; only for a run with an aside
+    from ..batch.pool import WorkerPool, available_cores
+
+    cores = available_cores()
+    if cores < ASIDE_MIN_CORES:
+        return None, {}
+    pool = WorkerPool(max_workers=min(len(picks), cores - 1))
+    try:
+        with _interrupts_held():
+            beside = {i: pool.submit(_aside, chosen[i].aside, ctx.data_dir) for i in picks}
+    except OSError:  # no process to be had: they run here
+        pool.terminate()
+        return None, {}
+    return pool, beside
+
+
+@contextlib.contextmanager
+def _interrupts_held():
+    """Within the block, SIGINT is held (blocked) on this thread: the processes started
+    then inherit the mask and never see it, while this process gets a Ctrl-C pressed
+    meanwhile as it leaves the block. At a terminal Ctrl-C reaches the whole process group;
+    this process alone answers it, and kills its second process (no traceback from there)."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - Windows
+        yield
+        return
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+def _aside(aside, data_dir):
+    """In the second process: ``aside(data_dir)`` and its seconds.
+
+    An error that would not survive the way back (pickled: a
+    :class:`~condyle.errors.DataFileError`'s arguments are not its message) comes back as
+    a :class:`CondyleError` saying the same line.
+    """
+    start = time.perf_counter()
+    try:
+        value = aside(data_dir)
+    except Exception as exc:
+        try:
+            pickle.loads(pickle.dumps(exc))
+        except Exception:
+            text = str(exc) if isinstance(exc, CondyleError) else f"{type(exc).__name__}: {exc}"
+            raise CondyleError(text) from None
+        raise
+    return value, time.perf_counter() - start
 
 
 class Interrupted(KeyboardInterrupt):
