@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -19,14 +22,19 @@ START_TIMEOUT = 120.0
 ASLEEP_SECONDS = 60.0
 
 
+def _answers_ctrl_c():
+    return signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def _where(data_dir):
-    """An aside: the process it ran in."""
-    return {"pid": os.getpid()}
+    """An aside: the process it ran in, and whether a Ctrl-C is a KeyboardInterrupt there."""
+    return {"pid": os.getpid(), "answers": _answers_ctrl_c()}
 
 
 def _written_here(ctx, computed):
     return Result(f"computed in {computed['pid']}, written in {os.getpid()}",
-                  numbers={"computed_pid": computed["pid"], "written_pid": os.getpid()})
+                  numbers={"computed_pid": computed["pid"], "written_pid": os.getpid(),
+                           "answers": computed.get("answers")})
 
 
 def _bad_file(data_dir):
@@ -64,6 +72,8 @@ def test_an_aside_is_computed_in_a_second_process_and_written_here(tmp_path):
     assert [o.status for o in report.outcomes] == [OK, OK]
     numbers = report.outcomes[1].result.numbers
     assert numbers["written_pid"] == os.getpid() != numbers["computed_pid"]
+    # Ctrl-C is this process's to answer (a KeyboardInterrupt), not the second's.
+    assert numbers["answers"] is False and _answers_ctrl_c()
     # Every experiment's two lines; the aside's start first, saying where it runs.
     assert len(lines) == 4
     assert lines[0] == "[2/2] aside: Computed aside ... (in a second process, beside the others)"
@@ -102,3 +112,54 @@ def test_ctrl_c_kills_the_second_process_and_keeps_the_report(tmp_path):
     assert [o.reason for o in stop.value.report.outcomes] == ["not run: interrupted"] * 2
     assert (tmp_path / "out" / "report.md").is_file()
     assert not [p for p in (tmp_path / "out").iterdir() if ".tmp" in p.name]
+
+
+_FAKES = """
+import os, time
+from pathlib import Path
+from condyle.report import Experiment, Result
+
+def done(data_dir):
+    Path(data_dir, "pid").write_text(str(os.getpid()))
+    return os.getpid()
+
+def written(ctx, computed):
+    return Result(f"computed in {computed}")
+
+def waits(ctx):
+    time.sleep(60)
+    return Result("waited")
+
+EXPERIMENTS = (Experiment("waits", "Waits", waits),
+               Experiment("done", "Done aside", written, aside=done))
+"""
+_CLI = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import fakes
+from condyle.cli import main
+from condyle.cli._interrupt import own_process
+from condyle.report import runner
+runner.EXPERIMENTS = fakes.EXPERIMENTS
+own_process()  # this program is condyle's, as the console script's
+sys.exit(main(["reproduce", "--data", sys.argv[1], "-o", sys.argv[2], "--quiet"]))
+"""
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_a_terminal_is_answered_by_this_process_alone(tmp_path):
+    # A terminal's Ctrl-C reaches the whole process group: the second process, its aside
+    # done and waiting for work, must not answer it with a traceback of its own.
+    (tmp_path / "fakes.py").write_text(_FAKES)
+    proc = subprocess.Popen([sys.executable, "-c", _CLI, str(tmp_path), str(tmp_path / "out")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + START_TIMEOUT
+    while not (tmp_path / "pid").is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)  # its result sent back: the process waits for work
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=START_TIMEOUT)
+    assert proc.returncode == 130
+    assert err == ("condyle reproduce: interrupted; the report of the 0 experiments run is in "
+                   f"{tmp_path / 'out' / 'report.html'}\n")

@@ -19,7 +19,6 @@ whether every experiment that could run did. The report's parts are in
 
 from __future__ import annotations
 
-import contextlib
 import pickle
 import signal
 import sys
@@ -403,37 +402,26 @@ def _start_asides(chosen, ctx):
         return None, {}
     pool = WorkerPool(max_workers=min(len(picks), cores - 1))
     try:
-        with _interrupts_held():
-            beside = {i: pool.submit(_aside, chosen[i].aside, ctx.data_dir) for i in picks}
+        beside = {i: pool.submit(_aside, chosen[i].aside, ctx.data_dir) for i in picks}
     except OSError:  # no process to be had: they run here
         pool.terminate()
         return None, {}
     return pool, beside
 
 
-@contextlib.contextmanager
-def _interrupts_held():
-    """Within the block, SIGINT is held (blocked) on this thread: the processes started
-    then inherit the mask and never see it, while this process gets a Ctrl-C pressed
-    meanwhile as it leaves the block. At a terminal Ctrl-C reaches the whole process group;
-    this process alone answers it, and kills its second process (no traceback from there)."""
-    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - Windows
-        yield
-        return
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
-
-
 def _aside(aside, data_dir):
     """In the second process: ``aside(data_dir)`` and its seconds.
 
+    From then on Ctrl-C is the first process's to answer: at a terminal it reaches the
+    whole process group, and the first process says the one line and kills this one,
+    which must not answer it too (with a traceback, while it waits for work). A handler
+    that does nothing, not ``SIG_IGN``: the processes this one starts (the hand fit's
+    compiling beside it) do not inherit a handler, and still end at a Ctrl-C.
     An error that would not survive the way back (pickled: a
     :class:`~condyle.errors.DataFileError`'s arguments are not its message) comes back as
     a :class:`CondyleError` saying the same line.
     """
+    signal.signal(signal.SIGINT, _unanswered)
     start = time.perf_counter()
     try:
         value = aside(data_dir)
@@ -482,3 +470,7 @@ def _choose(experiments, registry):
                 f"Unknown experiment {item!r}; expected one of {', '.join(by_name)}."
             )
     return chosen
+
+
+def _unanswered(signum, frame):
+    """The second process's SIGINT handler: the first process answers (see :func:`_aside`)."""
