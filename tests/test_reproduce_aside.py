@@ -37,6 +37,15 @@ def _written_here(ctx, computed):
                            "answers": computed.get("answers")})
 
 
+def _dies_aside(data_dir):
+    """An aside whose second process dies (as one killed, or one that never started)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        os._exit(3)
+    return {"pid": os.getpid()}
+
+
 def _bad_file(data_dir):
     raise DataFileError(data_dir / "x.txt", "expected 15 columns, found 11", line=24, column=12)
 
@@ -88,6 +97,13 @@ def test_an_aside_alone_or_on_one_core_runs_here(tmp_path, monkeypatch):
     monkeypatch.setattr(batch_pool, "available_cores", lambda: 1)
     one_core = reproduce(None, tmp_path / "one", experiments=[HERE, ASIDE])
     assert one_core.outcomes[1].result.numbers["computed_pid"] == os.getpid()
+
+
+def test_an_aside_whose_process_dies_is_computed_here(tmp_path):
+    dies = Experiment("dies", "Its process dies", _written_here, aside=_dies_aside)
+    report = reproduce(None, tmp_path, experiments=[HERE, dies])
+    assert [o.status for o in report.outcomes] == [OK, OK]
+    assert report.outcomes[1].result.numbers["computed_pid"] == os.getpid()
 
 
 def test_an_aside_s_error_is_reported_as_if_it_ran_here(tmp_path):

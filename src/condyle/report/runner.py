@@ -19,6 +19,7 @@ whether every experiment that could run did. The report's parts are in
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import pickle
 import signal
 import sys
@@ -368,7 +369,7 @@ def _run_all(chosen, ctx, outcomes, log, progress=False):
                 bar.set_postfix_str(experiment.name)
                 if i not in beside:
                     say(f"{tag(i)}: {experiment.title} ...")
-                outcome = run_experiment(experiment, ctx, beside.get(i))
+                outcome = run_experiment(experiment, ctx, _alive(beside.get(i)))
                 tail = f" ({outcome.reason})" if outcome.reason else ""
                 say(f"{tag(i)}: {outcome.status} in {outcome.seconds:.1f} s{tail}")
                 outcomes.append(outcome)
@@ -407,6 +408,18 @@ def _start_asides(chosen, ctx):
         pool.terminate()
         return None, {}
     return pool, beside
+
+
+def _alive(computed):
+    """``computed``, or None (run it here) when its process died before it was done.
+
+    Killed, or never started: a script run as a file is imported again by a spawned
+    process, and one without the ``if __name__ == "__main__":`` guard calls
+    :func:`reproduce` there, which cannot start a process of its own then.
+    """
+    if computed is None or not isinstance(computed.exception(), cf.BrokenExecutor):
+        return computed
+    return None
 
 
 def _aside(aside, data_dir):
