@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from collections import Counter
 from pathlib import Path
 
@@ -15,6 +16,8 @@ from condyle.hand import Hand
 from helpers.export import FITTED_LIKE, fitted_finger
 from helpers.hand import HAND
 from helpers.paths import data_folder
+from helpers.reproduction import run_demo
+from helpers.warm import warm_kernels
 
 # No per-example deadline: the first call of a compiled kernel may load or
 # compile it, and the machines the suite runs on are shared.
@@ -31,6 +34,15 @@ os.environ["CONDYLE_COMPILE_NOTICE"] = "0"
 #: Every other file's tests run in one worker (an ``xdist_group`` of the file, for
 #: ``--dist loadgroup``), so a module-scoped fixture (a Dask cluster, a hand fit) is built once.
 SPREAD = ("tests/test_doc_commands.py", "tests/test_reproduce.py")
+#: Tests of :data:`SPREAD` that share a session fixture's costly run, by the group they run
+#: in together (one worker, so that the run is made once): the whole reproduction
+#: (``demo_run``, :mod:`helpers.reproduction`), the guides' hand fit (:mod:`helpers.fit_memo`).
+SHARING = {
+    "tests/test_reproduce.py::test_the_whole_reproduction_on_the_recordings": "reproduction",
+    "tests/test_doc_commands.py::test_every_shell_command_runs[reproduce.rst]": "reproduction",
+    "tests/test_doc_commands.py::test_every_shell_command_runs[export.rst]": "hand-fit",
+    "tests/test_doc_commands.py::test_every_shell_command_runs[hand.rst]": "hand-fit",
+}
 
 
 #: Tests that time a signal or a deadline to a second or so (test ids, or their starts): under
@@ -81,27 +93,31 @@ def pytest_runtest_protocol(item, nextitem):
 #: pytest-xdist orders them by default.
 LONGEST = {
     "tests/test_export_cli.py": 818.0,
-    "tests/test_doc_commands.py::test_every_shell_command_runs[reproduce.rst]": 602.0,
+    "reproduction": 602.0,
+    "hand-fit": 700.0,
     "tests/test_docs.py": 507.0,
     "tests/test_batch_chaos.py": 498.0,
-    "tests/test_doc_commands.py::test_every_shell_command_runs[export.rst]": 421.0,
-    "tests/test_doc_commands.py::test_every_shell_command_runs[hand.rst]": 417.0,
     "tests/test_ik_newton.py": 415.0,
     "tests/test_hand_fit.py": 331.0,
     "tests/test_cli_outputs.py": 323.0,
     "tests/test_hand_validate.py": 293.0,
     "tests/test_doc_commands.py::test_every_shell_command_runs[batch.rst]": 243.0,
     "tests/test_kernels_lm.py": 238.0,
-    "tests/test_reproduce.py::test_the_whole_reproduction_on_the_recordings": 225.0,
     "tests/test_batch_runner.py": 163.0,
     "tests/test_hand_opposition.py": 156.0,
     "tests/test_doc_commands.py::test_every_shell_command_runs[fit-finger.rst]": 151.0,
 }
 
 
+#: Where pytest_sessionstart keeps the warm-up's seconds, for the report's header.
+WARM_SECONDS = pytest.StashKey[float]()
+
+
 def _unit(nodeid):
     """The unit of work a test belongs to under ``--dist loadgroup``."""
     path = nodeid.split("::")[0]
+    if nodeid in SHARING:
+        return SHARING[nodeid]
     return nodeid if path in SPREAD else path
 
 
@@ -112,13 +128,30 @@ def pytest_configure(config):
         config.option.loadscopereorder = False
 
 
+def pytest_sessionstart(session):
+    """Under pytest-xdist, in the controller before it starts the workers: the compiled
+    kernels into the disk cache, once (:func:`helpers.warm.warm_kernels`)."""
+    config = session.config
+    if getattr(config, "workerinput", None) is None and getattr(config.option, "numprocesses",
+                                                                 None):
+        seconds = warm_kernels()
+        if seconds is not None:
+            config.stash[WARM_SECONDS] = seconds
+
+
+def pytest_report_header(config):
+    seconds = config.stash.get(WARM_SECONDS, None)
+    if seconds is not None:
+        return f"condyle: kernels warmed up before the workers started, in {seconds:.1f} s"
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
     if not config.pluginmanager.hasplugin("xdist"):  # its marker is unknown without it
         return
     for item in items:
-        path = item.nodeid.split("::")[0]
-        if path not in SPREAD:
-            item.add_marker(pytest.mark.xdist_group(path))
+        if item.nodeid.split("::")[0] not in SPREAD or item.nodeid in SHARING:
+            item.add_marker(pytest.mark.xdist_group(_unit(item.nodeid)))
     if getattr(config, "workerinput", None) is not None:  # a worker: its collection's order
         count = Counter(_unit(item.nodeid) for item in items)
         # sorted() is stable: a unit's tests keep their order.
@@ -140,27 +173,29 @@ def data_dir():
     return path
 
 
-#: The environment variable naming a folder for the whole reproduction's test to write its
-#: report into (``.ci/run`` sets it to ``demo-output``, where ``make docs`` and ``make
+#: The environment variable naming a folder for the whole reproduction (``demo_run``) to copy
+#: its report into (``.ci/run`` sets it to ``demo-output``, where ``make docs`` and ``make
 #: check-report`` find it, so neither runs a reproduction of its own).
 KEEP_REPRODUCTION = "CONDYLE_KEEP_REPRODUCTION"
 
 
-@pytest.fixture
-def reproduction_dir(tmp_path):
-    """The folder a whole reproduction writes into: ``$CONDYLE_KEEP_REPRODUCTION``, else
-    ``tmp_path``.
+@pytest.fixture(scope="session")
+def demo_run(data_dir, tmp_path_factory):
+    """The reproduce guide's ``condyle demo`` on the recordings, run once for the tests that
+    check it (:class:`helpers.reproduction.DemoRun`).
 
-    The kept folder must be new or empty, so that the test checks only what this run wrote.
+    Its report is copied into ``$CONDYLE_KEEP_REPRODUCTION`` where that is set; the kept
+    folder must be new or empty, so that it holds only what this run wrote.
     """
     kept = os.environ.get(KEEP_REPRODUCTION)
-    if not kept:
-        return tmp_path
-    path = Path(kept)
-    if path.exists() and (not path.is_dir() or any(path.iterdir())):
-        pytest.fail(f"{KEEP_REPRODUCTION}={kept}: expected a new or empty folder")
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+    if kept:
+        path = Path(kept)
+        if path.exists() and (not path.is_dir() or any(path.iterdir())):
+            pytest.fail(f"{KEEP_REPRODUCTION}={kept}: expected a new or empty folder")
+    run = run_demo(data_dir, tmp_path_factory.mktemp("demo-run"))
+    if kept:
+        shutil.copytree(run.out, kept, dirs_exist_ok=True)
+    return run
 
 
 @pytest.fixture

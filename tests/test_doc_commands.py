@@ -12,6 +12,13 @@ command runs with ``bash``, where ``condyle`` and ``python`` are this
 interpreter's. Every command must exit 0, and write nothing outside
 ``demo-output/``: the examples never litter the repository's folder.
 
+One command shares its run with another test: the reproduce guide's ``condyle demo``, the
+whole reproduction, which tests/test_reproduce.py checks (:mod:`helpers.reproduction`: run
+once, as written, in a folder laid out as this one; its exit status, output and
+``demo-output`` are this page's). The export and hand guides' pages fit the same frames of
+the hand recording: that fit is made once (:mod:`helpers.fit_memo`; both pages run in one
+group).
+
 A command in :data:`KNOWN_FAILING` (a fault of the code, not of the page)
 must fail, and says why. Not run: ``make`` (it builds the environment and runs this suite: what CI
 does itself), ``pip`` (it installs into the environment), and a command that
@@ -33,7 +40,9 @@ import sys
 import pytest
 
 from condyle.cli import main
+from helpers.fit_memo import memoised
 from helpers.paths import REPO
+from helpers.reproduction import DEMO_COMMAND
 
 DOCS = REPO / "docs"
 EXAMPLES = DOCS / "examples"
@@ -42,6 +51,8 @@ PAGES = [REPO / "README.md", DOCS / "getting-started.rst",
          *sorted((DOCS / "guides").glob("*.rst"))]
 #: Pages whose commands take minutes (whole reproductions and studies): still run.
 SLOW = {"reproduce.rst", "batch.rst", "hand.rst"}
+#: Pages whose commands repeat a hand fit, made once (:func:`helpers.fit_memo.memoised`).
+SHARED_FIT = {"export.rst", "hand.rst"}
 #: Commands not run, by their start: set-up, not examples.
 SET_UP = ("make ", "pip ", "python -m pip ")
 #: A flag that needs an optional extra, and the module the extra installs.
@@ -117,6 +128,19 @@ def run_in_process(argv, cwd, monkeypatch):
     return status, out.buffer.getvalue().decode("utf-8"), err.getvalue()
 
 
+def shared_demo(run, work):
+    """:data:`~helpers.reproduction.DEMO_COMMAND` as run once for the session (``run``, a
+    :class:`~helpers.reproduction.DemoRun`): its ``demo-output`` copied into ``work``'s."""
+    shutil.copytree(run.out, work / "demo-output", dirs_exist_ok=True)
+    return subprocess.CompletedProcess(DEMO_COMMAND.split(), run.status, run.stdout, run.stderr)
+
+
+@pytest.fixture(scope="session")
+def hand_fits():
+    """The hand fits of :data:`SHARED_FIT`'s pages, by what they were made from."""
+    return {}
+
+
 def _name(page):
     return page.name
 
@@ -136,12 +160,19 @@ def test_every_shell_command_runs(page, tmp_path, request, monkeypatch):
     shutil.copytree(EXAMPLES, work / "docs" / "examples")
     shutil.copytree(REPO / "studies", work / "studies")
     env = {**os.environ, "PATH": f"{_shims(tmp_path / 'bin')}{os.pathsep}{os.environ['PATH']}"}
+    if page.name in SHARED_FIT:  # in this process: the fits of the in-process commands
+        import condyle.fit.hand as hand_fit
+
+        monkeypatch.setattr(hand_fit, "fit_hand",
+                            memoised(hand_fit.fit_hand, request.getfixturevalue("hand_fits")))
     ran = 0
     for command in commands:
         if _skip_reason(command):
             continue
         argv = in_process_argv(command)
-        if argv is None:
+        if command.split(" #", 1)[0].strip() == DEMO_COMMAND:
+            out = shared_demo(request.getfixturevalue("demo_run"), work)
+        elif argv is None:
             out = subprocess.run(["bash", "-c", command], cwd=work, env=env, text=True,
                                  capture_output=True, timeout=TIMEOUT)
         else:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -346,11 +347,14 @@ def test_a_recording_too_short_for_the_paper_s_frames_fails_with_the_reason(tmp_
     assert outcome.reason.endswith(f"(while reading {tmp_path / 'Circle.txt'})")
 
 
-def test_the_whole_reproduction_on_the_recordings(reproduction_dir, data_dir):
-    out = reproduction_dir  # kept for the docs build under .ci/run (tests/conftest.py)
-    lines = []
-    report = reproduce(data_dir, out, progress=lines.append)
+def test_the_whole_reproduction_on_the_recordings(demo_run, monkeypatch):
+    # The reproduce guide's `condyle demo`, run once for this test and the guide's (its report
+    # kept for the docs build under .ci/run: tests/conftest.py).
+    out, report, lines = demo_run.out, demo_run.report, demo_run.lines
+    monkeypatch.chdir(out.parent)  # the report's paths are the command's, relative to it
+    assert demo_run.status == 0, demo_run.stdout + demo_run.stderr
     assert report.success, report.message
+    assert report.data_dir == Path("../shared/data")
     assert not report.skipped
     # A bound on runaway work, not a timing (the machine may be loaded): about 1 min when idle.
     assert report.seconds < REPRODUCE_HANG_SECONDS
