@@ -85,7 +85,8 @@ def pytest_runtest_protocol(item, nextitem):
         signal.signal(signal.SIGINT, handler)
 
 
-#: The units of work (a file's group, or a test of :data:`SPREAD`) that take longest under
+#: The units of work (a file's group, a group of :data:`SHARING`, or another test of
+#: :data:`SPREAD`) that take longest under
 #: ``make test``, with their seconds (the sum of their tests' durations, two workers, on a
 #: loaded machine: the numbers only order them; units of 150 s or more listed). Under
 #: pytest-xdist they are handed out first, longest first, so that none starts late while the
