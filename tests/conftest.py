@@ -95,10 +95,10 @@ def pytest_runtest_protocol(item, nextitem):
 LONGEST = {
     "tests/test_export_cli.py": 818.0,
     "reproduction": 602.0,
-    "hand-fit": 700.0,
     "tests/test_docs.py": 507.0,
     "tests/test_batch_chaos.py": 498.0,
     "tests/test_ik_newton.py": 415.0,
+    "hand-fit": 391.0,
     "tests/test_hand_fit.py": 331.0,
     "tests/test_cli_outputs.py": 323.0,
     "tests/test_hand_validate.py": 293.0,
