@@ -17,7 +17,6 @@ from helpers.export import FITTED_LIKE, fitted_finger
 from helpers.hand import HAND
 from helpers.paths import data_folder
 from helpers.reproduction import run_demo
-from helpers.warm import warm_kernels
 
 # No per-example deadline: the first call of a compiled kernel may load or
 # compile it, and the machines the suite runs on are shared.
@@ -110,10 +109,6 @@ LONGEST = {
 }
 
 
-#: Where pytest_sessionstart keeps the warm-up's seconds, for the report's header.
-WARM_SECONDS = pytest.StashKey[float]()
-
-
 def _unit(nodeid):
     """The unit of work a test belongs to under ``--dist loadgroup``."""
     path = nodeid.split("::")[0]
@@ -127,24 +122,6 @@ def pytest_configure(config):
         # The units in the order pytest_collection_modifyitems gives them (not re-sorted by
         # their number of tests).
         config.option.loadscopereorder = False
-
-
-def pytest_sessionstart(session):
-    """Under pytest-xdist, in the controller before it starts the workers: the compiled
-    kernels into the disk cache, once (:func:`helpers.warm.warm_kernels`)."""
-    config = session.config
-    if getattr(config, "workerinput", None) is None and getattr(config.option, "numprocesses",
-                                                                 None):
-        seconds = warm_kernels()
-        if seconds is not None:
-            config.stash[WARM_SECONDS] = seconds
-
-
-def pytest_report_header(config):
-    seconds = config.stash.get(WARM_SECONDS, None)
-    if seconds is not None:
-        return f"condyle: kernels warmed up before the workers started, in {seconds:.1f} s"
-    return None
 
 
 def pytest_collection_modifyitems(config, items):
