@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import chain, ellipse, roots
-from .backend import CHUNK, NUMPY, compiled, entry, resolve_workers, run_chunks
+from .backend import CHUNK, NUMPY, called, compiled, entry, resolve_workers, run_chunks
 from .lm import Rules, make_solver
 
 # (the roots' names the IK's callers read here too)
@@ -158,7 +158,14 @@ def build_lm(b):
     jit = b.jit
     tipjac = b.get(chain.build)[2]
 
-    @jit
+    # The tip and its Jacobian are called, not inlined: inlined, the chain walk was
+    # compiled afresh at each of the solver's three call sites and in the first stage's
+    # block, for ~45 s of the first IK's ~60 s (benchmarks/cold.py); called, once (~2 s).
+    # The first stage's block no longer vectorises: the IK stays faster than before the
+    # one-model layout (benchmarks/compare.py).
+    once = jit if b.name == "numpy" else called
+
+    @once
     def coupled(g, alpha, t1, t2, t3):
         # The tip and its coupled Jacobian (rows x, y, z; columns theta1..theta3).
         (x0, y0, z0), (jx, jy, jz) = tipjac(g, t1, t2, t3, t3 / alpha)

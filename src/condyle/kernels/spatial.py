@@ -86,7 +86,9 @@ if _NB is not None:
         o[row + 1, j] = P[1] + R[1, 0] * x + R[1, 1] * y + R[1, 2] * z
         o[row + 2, j] = P[2] + R[2, 0] * x + R[2, 1] * y + R[2, 2] * z
 
-    @_NB.jit
+    # Called, not inlined: inlined, the loop compiled a finger's chain four times (12.5 s
+    # of CPU against 7 s); a call per finger and block of poses costs nothing measurable.
+    @backend.called
     def _finger_block(g, R, P, t, o, col, row, m):  # pragma: no cover - compiled
         for j in range(m):
             x, y, z = _finger_tip_nb(g, t[col, j], t[col + 1, j], t[col + 2, j], t[col + 3, j])
@@ -97,7 +99,7 @@ if _NB is not None:
         # q (n, 21): thumb q0..q4, then 4 angles per finger; out (n, 15): the five tips'
         # x, y, z, digit after digit. As the finger's loop: structure-of-arrays blocks,
         # one digit at a time over a block (these loops vectorise), then the tips scattered.
-        g0, g1, g2, g3 = _unpack(fg[0]), _unpack(fg[1]), _unpack(fg[2]), _unpack(fg[3])
+        fingers = (_unpack(fg[0]), _unpack(fg[1]), _unpack(fg[2]), _unpack(fg[3]))
         gt = _unpack(fg[4])
         th = (tg[0], tg[1], tg[2], tg[3], tg[4], tg[5], tg[6], tg[7], tg[8], tg[9], tg[10],
               tg[11], tg[12], tg[13])
@@ -109,10 +111,8 @@ if _NB is not None:
                 x, y, z = _tip_nb(th, t[0, j], t[1, j],
                                   _finger_tip_nb(gt, t[2, j], t[3, j], t[4, j], 0.0))
                 _placed(o, 0, tR, to, x, y, z, j)
-            _finger_block(g0, fR[0], fo[0], t, o, 5, 3, m)
-            _finger_block(g1, fR[1], fo[1], t, o, 9, 6, m)
-            _finger_block(g2, fR[2], fo[2], t, o, 13, 9, m)
-            _finger_block(g3, fR[3], fo[3], t, o, 17, 12, m)
+            for k in range(4):  # (a loop, not four calls: constants would compile four)
+                _finger_block(fingers[k], fR[k], fo[k], t, o, 5 + 4 * k, 3 + 3 * k, m)
             _scatter(o, first, m, out)
 
 
