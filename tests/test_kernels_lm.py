@@ -1,5 +1,7 @@
 """The batched small Levenberg-Marquardt: the per-frame angle solve, compiled against numpy."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -77,6 +79,7 @@ def _exp_resjac(params, data, x, r, J):
         J[k, 1] = x[0] * t * e
 
 
+@functools.cache  # one compile per variant: each costs seconds
 def _compiled_batch(bounded, m=None, inline=True):
     import numba
 
