@@ -60,7 +60,11 @@ RULES = (50, 1e-8, 1e-10, 1e-3, 3.0, 4.0, 1e-9, 1e9, 1e-9, 1e-12)
 #: The first frame each of a finger's angles moves (its chain; the thumb's walk's joints:
 #: :data:`condyle.kernels.thumb.THUMB_JOINT_MOVES`).
 _FINGER_MOVES = (1, 3, 5, 7)
-_THUMB_MOVES, _THUMB_ANGLES = thumb_chain.THUMB_JOINT_MOVES, thumb_chain.THUMB_JOINT_ANGLES
+_THUMB_MOVES = thumb_chain.THUMB_JOINT_MOVES
+#: The angle of each of the thumb's joints, as ``_thumb_point`` writes its columns out.
+_THUMB_COLUMNS = (0, 1, 2, 3, 4, 0)
+if thumb_chain.THUMB_JOINT_ANGLES != _THUMB_COLUMNS:  # pragma: no cover - a walk changed
+    raise ImportError("hand_markers._thumb_point's columns no longer follow the thumb's walk")
 
 _NB = compiled()
 
@@ -94,59 +98,82 @@ if _NB is not None:
             return j[0], j[1], j[2], j[3]
         return j[4], j[5], j[2], j[3]
 
+    @jit
+    def _fe_column(j, Yp, Zp, s1, c1, moves):  # pragma: no cover - compiled
+        # d p / d an F/E angle whose joint j is proximal to the point (moves), else 0.
+        if not moves:
+            return 0.0, 0.0, 0.0
+        jY = j[6] + j[8] * (Zp - j[1])
+        jZ = j[7] - j[8] * (Yp - j[0])
+        return jZ * s1, jY, jZ * c1
+
+    # The points take and return tuples, not arrays: every array argument of a called
+    # function costs a reference count up and down per call, which numba does not prune
+    # across the call (~14 atomic operations a point, most of the residual's extra time).
     @called
-    def _finger_point(g, x, f, o, p, P, R, J):  # pragma: no cover - compiled
-        # The point o (3,) fixed in frame f: p (3,), the frame's origin P (3,) and axes
-        # R (3, 3) in frame 0, d p / d angles J (3, 4).
-        for a in range(3):
-            for c in range(4):
-                J[a, c] = 0.0
+    def _finger_point(g, q, f, o):  # pragma: no cover - compiled
+        # The point o (3,) fixed in frame f at the angles q (4,): the point p (3,), the
+        # frame's origin P (3,) and axes R (3 rows) in frame 0, d p / d q (3 rows of 4).
         if f == 0:
-            for a in range(3):
-                P[a] = 0.0
-                p[a] = o[a]
-                for c in range(3):
-                    R[a, c] = 1.0 if a == c else 0.0
-            return
-        mcp, pip, dip = _finger_walk(g, x[1], x[2], x[3])
-        u1, z1, c1, s1, du1, dz1, dph1 = _contact_jet(g.abd_across, g.abd_along, x[0])
+            zero = (0.0, 0.0, 0.0, 0.0)
+            return ((o[0], o[1], o[2]), (0.0, 0.0, 0.0),
+                    ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), (zero, zero, zero))
+        mcp, pip, dip = _finger_walk(g, q[1], q[2], q[3])
+        u1, z1, c1, s1, du1, dz1, dph1 = _contact_jet(g.abd_across, g.abd_along, q[0])
         Y, Z, ch, sh = _planar(g, mcp, pip, dip, f)
         Yp = Y + ch * o[1] + sh * o[2]
         Zp = Z - sh * o[1] + ch * o[2]
-        P[0], P[1], P[2] = u1 + Z * s1, Y, z1 + Z * c1
-        R[0, 0], R[0, 1], R[0, 2] = c1, -s1 * sh, s1 * ch
-        R[1, 0], R[1, 1], R[1, 2] = 0.0, ch, sh
-        R[2, 0], R[2, 1], R[2, 2] = -s1, -c1 * sh, c1 * ch
-        p[0], p[1], p[2] = u1 + Zp * s1 + o[0] * c1, Yp, z1 + Zp * c1 - o[0] * s1
-        J[0, 0] = du1 + dph1 * (Zp * c1 - o[0] * s1)
-        J[2, 0] = dz1 - dph1 * (Zp * s1 + o[0] * c1)
-        for c in range(1, 4):
-            if f >= _FINGER_MOVES[c]:
-                j = mcp if c == 1 else (pip if c == 2 else dip)
-                jY = j[6] + j[8] * (Zp - j[1])
-                jZ = j[7] - j[8] * (Yp - j[0])
-                J[0, c], J[1, c], J[2, c] = jZ * s1, jY, jZ * c1
+        P = (u1 + Z * s1, Y, z1 + Z * c1)
+        R = ((c1, -s1 * sh, s1 * ch), (0.0, ch, sh), (-s1, -c1 * sh, c1 * ch))
+        p = (u1 + Zp * s1 + o[0] * c1, Yp, z1 + Zp * c1 - o[0] * s1)
+        a = (du1 + dph1 * (Zp * c1 - o[0] * s1), 0.0, dz1 - dph1 * (Zp * s1 + o[0] * c1))
+        b = _fe_column(mcp, Yp, Zp, s1, c1, f >= _FINGER_MOVES[1])
+        c = _fe_column(pip, Yp, Zp, s1, c1, f >= _FINGER_MOVES[2])
+        d = _fe_column(dip, Yp, Zp, s1, c1, f >= _FINGER_MOVES[3])
+        return p, P, R, ((a[0], b[0], c[0], d[0]), (a[1], b[1], c[1], d[1]),
+                         (a[2], b[2], c[2], d[2]))
+
+    @jit
+    def _joint_column(acc, joint, p, moves):  # pragma: no cover - compiled
+        # acc plus d p / d the joint's angle where the joint is proximal to p (moves).
+        if not moves:
+            return acc
+        w, q, v, dphi = joint
+        dx, dy, dz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+        return (acc[0] + (v[0] + dphi * (w[1] * dz - w[2] * dy)),
+                acc[1] + (v[1] + dphi * (w[2] * dx - w[0] * dz)),
+                acc[2] + (v[2] + dphi * (w[0] * dy - w[1] * dx)))
 
     @called
-    def _thumb_point(t, x, f, o, p, P, R, J):  # pragma: no cover - compiled
-        # As _finger_point for the thumb's walk (frames of geometry.THUMB_FRAME_NAMES).
-        frames, joints = _thumb_walk(t, x[0], x[1], x[2], x[3], x[4])
-        Rf, Pf = frames[f]
-        for a in range(3):
-            P[a] = Pf[a]
-            for c in range(3):
-                R[a, c] = Rf[a][c]
-            p[a] = Pf[a] + Rf[a][0] * o[0] + Rf[a][1] * o[1] + Rf[a][2] * o[2]
-        for c in range(5):
-            J[0, c], J[1, c], J[2, c] = 0.0, 0.0, 0.0
-        for j in range(len(joints)):  # the five angles' joints, then the coupled pronation
-            if f >= _THUMB_MOVES[j]:
-                c = _THUMB_ANGLES[j]
-                w, q, v, dphi = joints[j]
-                dx, dy, dz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
-                J[0, c] += v[0] + dphi * (w[1] * dz - w[2] * dy)
-                J[1, c] += v[1] + dphi * (w[2] * dx - w[0] * dz)
-                J[2, c] += v[2] + dphi * (w[0] * dy - w[1] * dx)
+    def _thumb_point(t, q, f, o):  # pragma: no cover - compiled
+        # As _finger_point for the thumb's walk (frames of geometry.THUMB_FRAME_NAMES), at
+        # q (5,): the five angles' joints, then the pronation coupled to the first angle's
+        # (the columns below follow _THUMB_COLUMNS).
+        frames, joints = _thumb_walk(t, q[0], q[1], q[2], q[3], q[4])
+        R, P = frames[f]
+        p = (P[0] + R[0][0] * o[0] + R[0][1] * o[1] + R[0][2] * o[2],
+             P[1] + R[1][0] * o[0] + R[1][1] * o[1] + R[1][2] * o[2],
+             P[2] + R[2][0] * o[0] + R[2][1] * o[1] + R[2][2] * o[2])
+        zero = (0.0, 0.0, 0.0)
+        c0 = _joint_column(zero, joints[0], p, f >= _THUMB_MOVES[0])
+        c1 = _joint_column(zero, joints[1], p, f >= _THUMB_MOVES[1])
+        c2 = _joint_column(zero, joints[2], p, f >= _THUMB_MOVES[2])
+        c3 = _joint_column(zero, joints[3], p, f >= _THUMB_MOVES[3])
+        c4 = _joint_column(zero, joints[4], p, f >= _THUMB_MOVES[4])
+        c0 = _joint_column(c0, joints[5], p, f >= _THUMB_MOVES[5])
+        return p, P, R, ((c0[0], c1[0], c2[0], c3[0], c4[0]), (c0[1], c1[1], c2[1], c3[1], c4[1]),
+                         (c0[2], c1[2], c2[2], c3[2], c4[2]))
+
+    @jit
+    def _thumb_args(ga, x):  # pragma: no cover - compiled
+        # The thumb's record (packed: THUMB_FIELDS, then the CMC angle's cos and sin) and
+        # its angles x (5,), as the called thumb point takes them.
+        return ((ga[0], ga[1], ga[2], ga[3], ga[4], ga[5], ga[6], ga[7], ga[8], ga[9],
+                 ga[10], ga[11], ga[12], ga[13]), (x[0], x[1], x[2], x[3], x[4]))
+
+    @jit
+    def _offset(off, i):  # pragma: no cover - compiled
+        return off[i, 0], off[i, 1], off[i, 2]
 
     @jit
     def _penalties(params, data, x, r, J, row):  # pragma: no cover - compiled
@@ -173,32 +200,36 @@ if _NB is not None:
             J[row + m + c, c] = wl * pen[c] if beyond != 0.0 else 0.0
 
     @jit
-    def _point(ga, x, f, o, p, P, R, J):  # pragma: no cover - compiled
-        # A digit's point: the thumb's (5 angles, its packed record) or a finger's. Inlined
-        # (a branch and a call, nothing to compile twice): called, it was a second call
-        # per point. On benchmarks/compare.py's hand-solve, in one run (load 8, CPU):
-        # 1.38 -> 1.28 times the base's, the loops' compile 11.7 -> 11.6 s. Inlining the
-        # two digits' points too, 1.20 times at 38.5 s of compile; everything, as the
-        # base had it, 310 s of compile.
-        if x.shape[0] == 5:
-            _thumb_point(ga, x, f, o, p, P, R, J)
-        else:
-            _finger_point(_unpack(ga), x, f, o, p, P, R, J)
+    def _jac_row(J, row, seen, d):  # pragma: no cover - compiled
+        for c in range(len(d)):
+            J[row, c] = seen * d[c]
+
+    @jit
+    def _rows(point, seen, data, i, r, J):  # pragma: no cover - compiled
+        # Point i's three residual rows and their Jacobian rows (written out: a tuple
+        # indexed in a loop is a switch to compile per element).
+        p, D = point[0], point[3]
+        a = 3 * i
+        r[a], r[a + 1], r[a + 2] = (seen * (p[0] - data[a]), seen * (p[1] - data[a + 1]),
+                                    seen * (p[2] - data[a + 2]))
+        _jac_row(J, a, seen, D[0])
+        _jac_row(J, a + 1, seen, D[1])
+        _jac_row(J, a + 2, seen, D[2])
 
     @called
     def _resjac(params, data, x, r, J):  # pragma: no cover - compiled
         # data: the k points (3k), their seen flags (k), the prior state (m).
         ga, fr, off, k = params[0], params[1][0], params[1][1], params[-1]
-        p, P = np.empty(3), np.empty(3)
-        R = np.empty((3, 3))
-        D = np.empty((3, x.shape[0]))
-        for i in range(k):
-            _point(ga, x, fr[i], off[i], p, P, R, D)
-            seen = data[3 * k + i]
-            for a in range(3):
-                r[3 * i + a] = seen * (p[a] - data[3 * i + a])
-                for c in range(x.shape[0]):
-                    J[3 * i + a, c] = seen * D[a, c]
+        if x.shape[0] == 5:
+            t, q = _thumb_args(ga, x)
+            for i in range(k):
+                _rows(_thumb_point(t, q, fr[i], _offset(off, i)), data[3 * k + i], data, i,
+                      r, J)
+        else:
+            g, q = _unpack(ga), (x[0], x[1], x[2], x[3])
+            for i in range(k):
+                _rows(_finger_point(g, q, fr[i], _offset(off, i)), data[3 * k + i], data, i,
+                      r, J)
         _penalties(params[1:], data, x, r, J, 3 * k)
 
     # One solve loop and one points loop for every digit, the digit told by its angles'
@@ -226,11 +257,31 @@ if _NB is not None:
         for n in range(start, stop):
             status[n], iters[n] = _solve(params, data[n], x[n], r, J, rn, A, step, trial, rules)
 
+    @jit
+    def _store(point, n, i, p, P, R, J):  # pragma: no cover - compiled
+        # Point i of frame n into the points loop's outputs.
+        pt, org, ax, D = point
+        p[n, i, 0], p[n, i, 1], p[n, i, 2] = pt
+        P[n, i, 0], P[n, i, 1], P[n, i, 2] = org
+        R[n, i, 0, 0], R[n, i, 0, 1], R[n, i, 0, 2] = ax[0]
+        R[n, i, 1, 0], R[n, i, 1, 1], R[n, i, 1, 2] = ax[1]
+        R[n, i, 2, 0], R[n, i, 2, 1], R[n, i, 2, 2] = ax[2]
+        Jn = J[n, i]
+        _jac_row(Jn, 0, 1.0, D[0])  # (times 1.0: the value itself, to the bit)
+        _jac_row(Jn, 1, 1.0, D[1])
+        _jac_row(Jn, 2, 1.0, D[2])
+
     @entry
     def _points_loop(ga, fr, off, x, p, P, R, J, start, stop):  # pragma: no cover
         for n in range(start, stop):
-            for i in range(fr.shape[0]):
-                _point(ga, x[n], fr[i], off[i], p[n, i], P[n, i], R[n, i], J[n, i])
+            if x.shape[1] == 5:
+                t, q = _thumb_args(ga, x[n])
+                for i in range(fr.shape[0]):
+                    _store(_thumb_point(t, q, fr[i], _offset(off, i)), n, i, p, P, R, J)
+            else:
+                g, q = _unpack(ga), (x[n, 0], x[n, 1], x[n, 2], x[n, 3])
+                for i in range(fr.shape[0]):
+                    _store(_finger_point(g, q, fr[i], _offset(off, i)), n, i, p, P, R, J)
 
     _LOOPS = (_points_loop, _solve_loop)
 
