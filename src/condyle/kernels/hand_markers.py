@@ -113,9 +113,10 @@ if _NB is not None:
     @called
     def _finger_point(g, q, f, o):  # pragma: no cover - compiled
         # The point o (3,) fixed in frame f at the angles q (4,): the point p (3,), the
-        # frame's origin P (3,) and axes R (3 rows) in frame 0, d p / d q (3 rows of 4).
+        # frame's origin P (3,) and axes R (3 rows) in frame 0, d p / d q (3 rows of 5,
+        # the thumb's shape: the last 0).
         if f == 0:
-            zero = (0.0, 0.0, 0.0, 0.0)
+            zero = (0.0, 0.0, 0.0, 0.0, 0.0)
             return ((o[0], o[1], o[2]), (0.0, 0.0, 0.0),
                     ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), (zero, zero, zero))
         mcp, pip, dip = _finger_walk(g, q[1], q[2], q[3])
@@ -130,8 +131,8 @@ if _NB is not None:
         b = _fe_column(mcp, Yp, Zp, s1, c1, f >= _FINGER_MOVES[1])
         c = _fe_column(pip, Yp, Zp, s1, c1, f >= _FINGER_MOVES[2])
         d = _fe_column(dip, Yp, Zp, s1, c1, f >= _FINGER_MOVES[3])
-        return p, P, R, ((a[0], b[0], c[0], d[0]), (a[1], b[1], c[1], d[1]),
-                         (a[2], b[2], c[2], d[2]))
+        return p, P, R, ((a[0], b[0], c[0], d[0], 0.0), (a[1], b[1], c[1], d[1], 0.0),
+                         (a[2], b[2], c[2], d[2], 0.0))
 
     @jit
     def _joint_column(acc, joint, p, moves):  # pragma: no cover - compiled
@@ -165,11 +166,14 @@ if _NB is not None:
                          (c0[2], c1[2], c2[2], c3[2], c4[2]))
 
     @jit
-    def _thumb_args(ga, x):  # pragma: no cover - compiled
-        # The thumb's record (packed: THUMB_FIELDS, then the CMC angle's cos and sin) and
-        # its angles x (5,), as the called thumb point takes them.
-        return ((ga[0], ga[1], ga[2], ga[3], ga[4], ga[5], ga[6], ga[7], ga[8], ga[9],
-                 ga[10], ga[11], ga[12], ga[13]), (x[0], x[1], x[2], x[3], x[4]))
+    def _point(ga, x, f, o):  # pragma: no cover - compiled
+        # A digit's point, the digit told by its angles' count (both return one type): the
+        # thumb's packed record (THUMB_FIELDS, then the CMC angle's cos and sin) or a finger's.
+        if x.shape[0] == 5:
+            return _thumb_point((ga[0], ga[1], ga[2], ga[3], ga[4], ga[5], ga[6], ga[7], ga[8],
+                                 ga[9], ga[10], ga[11], ga[12], ga[13]),
+                                (x[0], x[1], x[2], x[3], x[4]), f, o)
+        return _finger_point(_unpack(ga), (x[0], x[1], x[2], x[3]), f, o)
 
     @jit
     def _offset(off, i):  # pragma: no cover - compiled
@@ -201,13 +205,16 @@ if _NB is not None:
 
     @jit
     def _jac_row(J, row, seen, d):  # pragma: no cover - compiled
-        for c in range(len(d)):
-            J[row, c] = seen * d[c]
+        # Row `row` of J (m = 4 or 5 columns) from d (5,): constant indices (a tuple indexed
+        # in a loop is a switch per element to compile).
+        J[row, 0], J[row, 1], J[row, 2], J[row, 3] = (seen * d[0], seen * d[1], seen * d[2],
+                                                      seen * d[3])
+        if J.shape[1] == 5:
+            J[row, 4] = seen * d[4]
 
     @jit
     def _rows(point, seen, data, i, r, J):  # pragma: no cover - compiled
-        # Point i's three residual rows and their Jacobian rows (written out: a tuple
-        # indexed in a loop is a switch to compile per element).
+        # Point i's three residual rows and their Jacobian rows.
         p, D = point[0], point[3]
         a = 3 * i
         r[a], r[a + 1], r[a + 2] = (seen * (p[0] - data[a]), seen * (p[1] - data[a + 1]),
@@ -220,16 +227,8 @@ if _NB is not None:
     def _resjac(params, data, x, r, J):  # pragma: no cover - compiled
         # data: the k points (3k), their seen flags (k), the prior state (m).
         ga, fr, off, k = params[0], params[1][0], params[1][1], params[-1]
-        if x.shape[0] == 5:
-            t, q = _thumb_args(ga, x)
-            for i in range(k):
-                _rows(_thumb_point(t, q, fr[i], _offset(off, i)), data[3 * k + i], data, i,
-                      r, J)
-        else:
-            g, q = _unpack(ga), (x[0], x[1], x[2], x[3])
-            for i in range(k):
-                _rows(_finger_point(g, q, fr[i], _offset(off, i)), data[3 * k + i], data, i,
-                      r, J)
+        for i in range(k):
+            _rows(_point(ga, x, fr[i], _offset(off, i)), data[3 * k + i], data, i, r, J)
         _penalties(params[1:], data, x, r, J, 3 * k)
 
     # One solve loop and one points loop for every digit, the digit told by its angles'
@@ -274,14 +273,8 @@ if _NB is not None:
     @entry
     def _points_loop(ga, fr, off, x, p, P, R, J, start, stop):  # pragma: no cover
         for n in range(start, stop):
-            if x.shape[1] == 5:
-                t, q = _thumb_args(ga, x[n])
-                for i in range(fr.shape[0]):
-                    _store(_thumb_point(t, q, fr[i], _offset(off, i)), n, i, p, P, R, J)
-            else:
-                g, q = _unpack(ga), (x[n, 0], x[n, 1], x[n, 2], x[n, 3])
-                for i in range(fr.shape[0]):
-                    _store(_finger_point(g, q, fr[i], _offset(off, i)), n, i, p, P, R, J)
+            for i in range(fr.shape[0]):
+                _store(_point(ga, x[n], fr[i], _offset(off, i)), n, i, p, P, R, J)
 
     _LOOPS = (_points_loop, _solve_loop)
 
