@@ -130,9 +130,12 @@ GUIDE_HOLD_MM = 1.0
 GUIDE_SCALED_MM = 0.05
 GUIDE_SCALED_SAME_MM = 0.03
 #: Frames on which the two IK runs may end further apart: OpenSim's IK is a local solve
-#: from the frame before, and on one of the guide's ten frames it ends in another minimum
-#: on the scaled hand (1.56 against 0.94 mm; the other nine within 15 micrometres).
+#: from the frame before, and on one of the first ten frames it ended in another minimum
+#: on the scaled hand (1.56 against 0.94 mm; the other nine within 15 micrometres). The
+#: guide runs three (OpenSim's IK takes seconds a frame): all within 1 micrometre.
 GUIDE_SCALED_OTHER_MINIMA = 1
+#: The frames of the guide's OpenSim IK.
+GUIDE_IK_FRAMES = 3
 
 
 @pytest.mark.slow
@@ -152,7 +155,7 @@ def test_the_export_guide_s_fitted_hand_walkthrough_runs(data_dir, tmp_path, mon
     assert namespace["drift"] <= GUIDE_HOLD_MM
     assert namespace["scaled_rms"] - namespace["fit_rms"] <= GUIDE_SCALED_MM
     apart = np.abs(namespace["scaled_frames"] - namespace["ik_frames"])
-    assert apart.shape == (10,)
+    assert apart.shape == (GUIDE_IK_FRAMES,)
     assert np.sum(apart > GUIDE_SCALED_SAME_MM) <= GUIDE_SCALED_OTHER_MINIMA
     printed = capsys.readouterr().out
     assert "OpenSim's IK" in printed and "held within" in printed
