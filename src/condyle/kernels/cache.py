@@ -38,19 +38,22 @@ TESTED_NUMBA = ((0, 58), (0, 68))
 NOTICE = ("condyle: compiling its kernels once (about {seconds:.0f} s); later runs load them "
           "from the cache")
 
-#: CPU seconds to compile each loop alone on an empty cache (``benchmarks/cold.py``, two
-#: cores of an AMD EPYC), by ``module.name``; the hand markers' solve loop beyond its points'
-#: loop, whose digit points it calls (compiled once a process, with whichever comes first).
+#: CPU seconds to compile each loop on an empty cache, by ``module.name``: as the first
+#: command that needs it compiles it (``benchmarks/cold.py``, two cores of an AMD EPYC; the
+#: finger fit's and the hand FK's loops timed the same way by numba's compile events); the
+#: hand markers' solve loop beyond its points' loop, whose digit points it calls (compiled
+#: once a process, with whichever comes first).
 COMPILE_SECONDS = {
-    "chain._fk_loop": 1.4,
-    "ik.first_solve_loop": 17.6,
-    "ik.lm_loop": 13.0,
-    "ik.starts_loop": 2.0,
-    "roots.all_roots_loop": 3.0,
-    "roots.theta1_root_loop": 1.7,
-    "spatial._hand_loop": 7.3,
-    "hand_markers._solve_loop": 5.0,
-    "hand_markers._points_loop": 4.0,
+    "chain._fk_loop": 2.0,
+    "finger_fit._frames_loop": 6.8,
+    "ik.first_solve_loop": 18.1,
+    "ik.lm_loop": 4.7,
+    "ik.starts_loop": 5.7,
+    "roots.all_roots_loop": 6.0,
+    "roots.theta1_root_loop": 4.2,
+    "spatial._hand_loop": 7.1,
+    "hand_markers._solve_loop": 8.0,
+    "hand_markers._points_loop": 9.7,
 }
 #: The estimate for a loop not in :data:`COMPILE_SECONDS`.
 DEFAULT_COMPILE_SECONDS = 5.0
