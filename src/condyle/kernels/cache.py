@@ -40,12 +40,12 @@ NOTICE = ("condyle: compiling its kernels once (about {seconds:.0f} s); later ru
 
 #: CPU seconds to compile each loop on an empty cache, by ``module.name``: as the first
 #: command that needs it compiles it (``benchmarks/cold.py``, two cores of an AMD EPYC; the
-#: finger fit's and the hand FK's loops timed the same way by numba's compile events); the
+#: finger fit's and the hand FK's loops alone, timed the same way by numba's compile events); the
 #: hand markers' solve loop beyond its points' loop, whose digit points it calls (compiled
 #: once a process, with whichever comes first).
 COMPILE_SECONDS = {
     "chain._fk_loop": 2.0,
-    "finger_fit._frames_loop": 6.8,
+    "finger_fit._frames_loop": 29.2,
     "ik.first_solve_loop": 18.1,
     "ik.lm_loop": 4.7,
     "ik.starts_loop": 5.7,

@@ -29,13 +29,10 @@ def build_frame(b):
     PIP, DIP and tip against the recorded ones (rows 2-4 of ``data``), then
     the soft coupling ``w (theta3 - alpha theta4)``.
     """
+    jit = b.jit
     points = b.get(chain.build)[3]
-    # Called, not inlined into the solver's three call sites (each a copy of the chain
-    # walk): the frames' loop compiled in ~29 s of CPU inlined, ~6 s called, and runs as
-    # fast (a call costs nanoseconds against the residual's microsecond).
-    once = b.jit if b.name == "numpy" else backend.called
 
-    @once
+    @jit
     def resjac(params, data, x, r, J):
         g, alpha, w = params
         lms = points(g, x[0], x[1], x[2], x[3])
