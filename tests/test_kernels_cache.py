@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 
 import pytest
 
@@ -196,3 +197,76 @@ def test_a_small_first_hand_fk_runs_on_numpy_until_its_loop_is_ready(tmp_path):
     out, err = _run(code, tmp_path / "numba-cache")
     assert out == {"compiled": False, "tips": True}
     assert "compiling" not in err
+
+
+@needs_numba
+def test_processes_started_together_on_an_empty_cache_compile_a_loop_once(tmp_path):
+    # A process pool's workers on a cold cache: one compiles, the others wait and load.
+    (tmp_path / "mod_slow.py").write_text(textwrap.dedent("""
+        import time
+        import numba
+        from condyle.kernels import cache
+
+        def twice(x):
+            return 2 * x
+
+        loop = cache.install(numba.njit(twice), "stamp-1", True)
+        real = loop._cache.save_overload
+
+        def slow_save(sig, data):  # a compile long enough for the others to find it held
+            time.sleep(1.0)
+            real(sig, data)
+
+        loop._cache.save_overload = slow_save
+    """))
+    code = f"""
+        import json, sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        import mod_slow
+        value = mod_slow.loop(21.0)
+        print(json.dumps({{"value": value,
+                          "hits": sum(mod_slow.loop.stats.cache_hits.values()),
+                          "misses": sum(mod_slow.loop.stats.cache_misses.values())}}))
+    """
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"),
+           "CONDYLE_COMPILE_NOTICE": "0", "PYTHONPATH": os.pathsep.join(sys.path)}
+    procs = [subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], env=env, text=True,
+                              stdout=subprocess.PIPE) for _ in range(3)]
+    runs = [json.loads(p.communicate(timeout=600)[0].strip().splitlines()[-1]) for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert [r["value"] for r in runs] == [42.0] * 3
+    assert sorted(r["misses"] for r in runs) == [0, 0, 1]  # compiled once, loaded twice
+    assert sorted(r["hits"] for r in runs) == [0, 1, 1]
+
+
+def test_a_held_compile_lock_is_waited_for_then_given_up(tmp_path):
+    path = str(tmp_path / "deep" / "loop.nbi.lock")
+    held = cache.compile_lock(path)
+    assert held is not None
+    start = time.monotonic()
+    assert cache.compile_lock(path, timeout=0.3) is None  # another holder: waited, gave up
+    assert time.monotonic() - start >= 0.3
+    held.close()
+    again = cache.compile_lock(path, timeout=0.0)
+    assert again is not None
+    again.close()
+    (tmp_path / "file").write_text("")
+    assert cache.compile_lock(str(tmp_path / "file" / "x.lock")) is None  # no folder: none
+
+
+@needs_numba
+def test_a_compile_that_fails_releases_its_lock(tmp_path, monkeypatch):
+    import numba
+
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", str(tmp_path))
+    def bad(x):
+        return x + "a"
+
+    loop = cache.install(numba.njit(bad), "stamp-bad", True)
+    with pytest.raises(numba.core.errors.TypingError):
+        loop(1.0)
+    path = loop._cache._cache_file._index_path + ".lock"
+    assert path.startswith(str(tmp_path))
+    lock = cache.compile_lock(path, timeout=0.0)
+    assert lock is not None
+    lock.close()

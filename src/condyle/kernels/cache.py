@@ -13,6 +13,13 @@ Either way the cache's folder is numba's choice: ``NUMBA_CACHE_DIR`` where it
 is set, else ``__pycache__`` beside the sources (or a user-wide folder where
 that is not writable).
 
+On condyle's key, processes that start on an empty cache together (a process
+pool's workers, two commands at once) compile each loop once: a loop not on
+disk is compiled under a lock file beside its cache index
+(:func:`compile_lock`), and a process that finds the lock held waits for it
+(at most :data:`LOCK_TIMEOUT` s), then loads what the other one saved. numba's
+own cache writes safely side by side but has every process compile.
+
 The first time a loop compiles (not when it loads from the cache) a process
 says so, once, on stderr (:data:`NOTICE`), with an estimate from
 :data:`COMPILE_SECONDS` and :data:`GROUPS`; the environment variable ``CONDYLE_COMPILE_NOTICE=0``
@@ -21,12 +28,14 @@ silences it (the test suite does, whose captured stderr is checked).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import sys
+import time
 
-__all__ = ["COMPILE_SECONDS", "NOTICE", "TESTED_NUMBA", "announce", "install", "on_disk",
-           "ready", "supported", "version_tuple"]
+__all__ = ["COMPILE_SECONDS", "LOCK_TIMEOUT", "NOTICE", "TESTED_NUMBA", "announce",
+           "compile_lock", "install", "on_disk", "ready", "supported", "version_tuple"]
 
 #: The numba versions (major, minor), both ends included, on which condyle's key on the
 #: cache was run: the attributes it uses (``CompileResultCacheImpl._locator_classes``,
@@ -55,6 +64,11 @@ COMPILE_SECONDS = {
     "hand_markers._solve_loop": 8.0,
     "hand_markers._points_loop": 9.7,
 }
+#: Seconds a process waits at most for another one compiling a loop (then it compiles the
+#: loop itself: a process that hangs does not hang the others).
+LOCK_TIMEOUT = 600.0
+#: Seconds between two looks at a held lock.
+LOCK_POLL = 0.05
 #: The estimate for a loop not in :data:`COMPILE_SECONDS`.
 DEFAULT_COMPILE_SECONDS = 5.0
 #: Loops one call compiles together (the IK's first stage and its retries; the hand fit's
@@ -108,8 +122,67 @@ def _hashed_cache(stamp):
 
     class HashedCache(caching.FunctionCache):
         _impl_class = HashedImpl
+        _held = None
+
+        def load_overload(self, sig, target_context):
+            found = super().load_overload(sig, target_context)
+            if found is not None or self._held is not None:
+                return found
+            # Not on disk: another process may be compiling it; once it is not (the lock
+            # had), look again. Held until saved (or the compile fails: _listen).
+            lock = compile_lock(self._cache_file._index_path + ".lock")
+            if lock is None:
+                return None
+            found = super().load_overload(sig, target_context)
+            if found is not None:
+                lock.close()
+                return found
+            self._held = lock
+            return None
+
+        def save_overload(self, sig, data):
+            try:
+                super().save_overload(sig, data)
+            finally:
+                self.release()
+
+        def release(self):
+            held, self._held = self._held, None
+            if held is not None:
+                held.close()
 
     return HashedCache
+
+
+def compile_lock(path, timeout=LOCK_TIMEOUT):
+    """The lock file ``path`` taken (an open file whose closing releases it), or None.
+
+    Waits while another process holds it, at most ``timeout`` s. None where locks
+    cannot be had (no ``fcntl``, or the folder cannot be written): the caller goes on
+    without one, as after the timeout.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        handle = open(path, "a")  # noqa: SIM115 - held past this function, closed by the caller
+    except OSError:
+        return None
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return handle
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                handle.close()
+                return None
+            time.sleep(LOCK_POLL)
+        except OSError:  # a file system without locks
+            handle.close()
+            return None
 
 
 _CACHE_CLASS: dict[str, type] = {}
@@ -188,6 +261,11 @@ def _listen():
             announce(ev.data.get("dispatcher"))
 
         def on_end(self, ev):
-            pass
+            # A compile that failed saves nothing: its lock goes now (one that succeeded
+            # keeps it until it is saved, just after this). (Event.is_failed is the
+            # inverse of its name on numba 0.68: the exception itself is looked at.)
+            if getattr(ev, "_exc_details", None) is not None:
+                with contextlib.suppress(AttributeError):
+                    ev.data.get("dispatcher")._cache.release()
 
     event.register("numba:compile", Notice())
