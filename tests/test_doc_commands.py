@@ -15,9 +15,10 @@ interpreter's. Every command must exit 0, and write nothing outside
 One command shares its run with another test: the reproduce guide's ``condyle demo``, the
 whole reproduction, which tests/test_reproduce.py checks (:mod:`helpers.reproduction`: run
 once, as written, in a folder laid out as this one; its exit status, output and
-``demo-output`` are this page's). The export and hand guides' pages fit the same frames of
-the hand recording: that fit is made once (:mod:`helpers.fit_memo`; both pages run in one
-group).
+``demo-output`` are this page's); the page's other whole reproduction takes that run's hand
+fits (:func:`helpers.reproduction.remembering_hand_fits`). The export and hand guides' pages
+fit the same frames of the hand recording: that fit is made once (:mod:`helpers.fit_memo`;
+both pages run in one group).
 
 A command in :data:`KNOWN_FAILING` (a fault of the code, not of the page)
 must fail, and says why. Not run: ``make`` (it builds the environment and runs this suite: what CI
@@ -42,7 +43,7 @@ import pytest
 from condyle.cli import main
 from helpers.fit_memo import memoised
 from helpers.paths import REPO
-from helpers.reproduction import DEMO_COMMAND
+from helpers.reproduction import DEMO_COMMAND, remembering_hand_fits
 
 DOCS = REPO / "docs"
 EXAMPLES = DOCS / "examples"
@@ -160,6 +161,9 @@ def test_every_shell_command_runs(page, tmp_path, request, monkeypatch):
     shutil.copytree(EXAMPLES, work / "docs" / "examples")
     shutil.copytree(REPO / "studies", work / "studies")
     env = {**os.environ, "PATH": f"{_shims(tmp_path / 'bin')}{os.pathsep}{os.environ['PATH']}"}
+    if any(c.split(" #", 1)[0].strip() == DEMO_COMMAND for c in commands):
+        # The demo's run first: the page's other whole reproduction takes its hand fits.
+        remembering_hand_fits(monkeypatch, request.getfixturevalue("demo_run").fits)
     if page.name in SHARED_FIT:  # in this process: the fits of the in-process commands
         import condyle.fit.hand as hand_fit
 
