@@ -132,17 +132,27 @@ def _disturbed(path, root, where):
     assert "skipped as complete" in out and "Traceback" not in err
 
 
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory):
+    """The table of the study run serially, undisturbed (one run for both executors: the
+    studies are the same, recordings and all)."""
+    root = tmp_path_factory.mktemp("undisturbed")
+    _study(root)
+    reference = run(root / "ref.toml", SerialExecutor(), quiet=True, summary=False)
+    assert reference.success and reference.n_jobs == N_RECORDINGS
+    return comparable(read_results(reference.paths["csv"]))
+
+
 @pytest.mark.parametrize("where", [["--workers", "2"], ["--dask", "local:2"]],
                          ids=["process-pool", "local-cluster"])
-def test_killed_workers_and_clients_leave_the_table_of_an_undisturbed_run(tmp_path, where):
+def test_killed_workers_and_clients_leave_the_table_of_an_undisturbed_run(tmp_path, where,
+                                                                          undisturbed):
     require("psutil")
     if where[0] == "--dask":
         require("distributed")
     path = _study(tmp_path)
-    reference = run(tmp_path / "ref.toml", SerialExecutor(), quiet=True, summary=False)
-    assert reference.success and reference.n_jobs == N_RECORDINGS
     _disturbed(path, tmp_path, where)
     rows = read_results(tmp_path / "out" / "results.csv")
     keys = [(r["subject"], r["recording"], r["job"], r["model"]) for r in rows]
     assert len(keys) == len(set(keys)) == 2 * N_RECORDINGS  # no duplicate rows
-    assert comparable(rows) == comparable(read_results(reference.paths["csv"]))
+    assert comparable(rows) == undisturbed

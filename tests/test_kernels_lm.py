@@ -152,10 +152,11 @@ def test_solver_compiled_equals_numpy_and_finds_the_truth(rng):
     np.testing.assert_allclose(x10, x, atol=1e-12)
 
 
-@pytest.mark.parametrize("bounded", [False, True])
-def test_solver_called_not_inlined_is_the_same_solve(rng, bounded):
+def test_solver_called_not_inlined_is_the_same_solve(rng):
     # inline=False: the iteration compiled once as a called function; the same solve to
-    # rounding (fused multiply-adds fall where the code is inlined).
+    # rounding (fused multiply-adds fall where the code is inlined). Unbounded, as the one
+    # called solver (the hand markers') is: each variant compiled costs seconds.
+    bounded = False
     from condyle.kernels.lm import Rules
 
     _, data, start = _exp_problem(rng)
