@@ -92,5 +92,5 @@ numbers: $(BENCH_STAMP)
 
 clean:
 	rm -rf $(VENV) $(OUT) build src/*.egg-info docs/_build docs/_generated .mypy_cache
-	# numba's on-disk caches (keyed on each kernel's source hash, so never stale): removed to free space
-	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
+	# numba's on-disk caches (keyed on each kernel's source hash, so never stale) and their compile locks: removed to free space
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete -o -name '*.nbi.lock' -delete
