@@ -129,6 +129,11 @@ def run_in_process(argv, cwd, monkeypatch):
     return status, out.buffer.getvalue().decode("utf-8"), err.getvalue()
 
 
+def _is_demo(command):
+    """Whether ``command`` is :data:`~helpers.reproduction.DEMO_COMMAND` (its comment dropped)."""
+    return command.split(" #", 1)[0].strip() == DEMO_COMMAND
+
+
 def shared_demo(run, work):
     """:data:`~helpers.reproduction.DEMO_COMMAND` as run once for the session (``run``, a
     :class:`~helpers.reproduction.DemoRun`): its ``demo-output`` copied into ``work``'s."""
@@ -161,7 +166,7 @@ def test_every_shell_command_runs(page, tmp_path, request, monkeypatch):
     shutil.copytree(EXAMPLES, work / "docs" / "examples")
     shutil.copytree(REPO / "studies", work / "studies")
     env = {**os.environ, "PATH": f"{_shims(tmp_path / 'bin')}{os.pathsep}{os.environ['PATH']}"}
-    if any(c.split(" #", 1)[0].strip() == DEMO_COMMAND for c in commands):
+    if any(_is_demo(c) for c in commands):
         # The demo's run first: the page's other whole reproduction takes its hand fits.
         remembering_hand_fits(monkeypatch, request.getfixturevalue("demo_run").fits)
     if page.name in SHARED_FIT:  # in this process: the fits of the in-process commands
@@ -174,7 +179,7 @@ def test_every_shell_command_runs(page, tmp_path, request, monkeypatch):
         if _skip_reason(command):
             continue
         argv = in_process_argv(command)
-        if command.split(" #", 1)[0].strip() == DEMO_COMMAND:
+        if _is_demo(command):
             out = shared_demo(request.getfixturevalue("demo_run"), work)
         elif argv is None:
             out = subprocess.run(["bash", "-c", command], cwd=work, env=env, text=True,

@@ -156,7 +156,6 @@ def test_solver_called_not_inlined_is_the_same_solve(rng):
     # inline=False: the iteration compiled once as a called function; the same solve to
     # rounding (fused multiply-adds fall where the code is inlined). Unbounded, as the one
     # called solver (the hand markers') is: each variant compiled costs seconds.
-    bounded = False
     from condyle.kernels.lm import Rules
 
     _, data, start = _exp_problem(rng)
@@ -166,7 +165,7 @@ def test_solver_called_not_inlined_is_the_same_solve(rng):
     for inline in (True, False):
         x = start.copy()
         done, iters = np.zeros(len(x), dtype=np.int64), np.zeros(len(x), dtype=np.int64)
-        _compiled_batch(bounded, inline=inline)(data, x, lo, hi, rules, done, iters)
+        _compiled_batch(False, inline=inline)(data, x, lo, hi, rules, done, iters)
         out.append((x, done, iters))
     # (on these tight tolerances a problem whose cost nears zero may take more steps)
     (x, done, _), (xc, done_c, _) = out
