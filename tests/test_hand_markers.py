@@ -223,28 +223,28 @@ def test_read_only_inputs_compile_no_second_signature(hand, rng):
 
 
 def test_compile_ahead_compiles_the_loops_beside(hand, monkeypatch):
-    from condyle.kernels import backend
+    from condyle.kernels import ahead, backend
 
     loops = hand_markers._LOOPS
     monkeypatch.setattr(backend, "ready", lambda loop: False)  # as on an empty cache
     thread = hand_markers.compile_ahead(hand.fingers[0].geometry, hand.thumb.record)
     assert thread is not None and thread.name == "condyle-compile"
-    assert set(hand_markers._AHEAD) <= set(loops)  # the calls wait for the process
+    assert set(ahead.waiting()) <= set(loops)  # the calls wait for the processes
     thread.join(timeout=600)
-    assert not thread.is_alive() and not hand_markers._AHEAD
+    assert not thread.is_alive() and not ahead.waiting()
     assert all(loop.signatures for loop in loops)  # compiled, or loaded from the cache
     monkeypatch.setattr(backend, "ready", lambda loop: bool(loop.overloads))
     assert hand_markers.compile_ahead(hand.fingers[0].geometry, hand.thumb.record) is None
 
 
 def test_compile_ahead_without_its_process_compiles_here(hand, monkeypatch):
-    from condyle.kernels import backend
+    from condyle.kernels import ahead, backend
 
     monkeypatch.setattr(backend, "ready", lambda loop: False)
     monkeypatch.setattr(hand_markers, "CHILD", "raise SystemExit(3)")
     thread = hand_markers.compile_ahead(hand.fingers[0].geometry, hand.thumb.record)
     thread.join(timeout=600)
-    assert not hand_markers._AHEAD  # no call is left waiting
+    assert not ahead.waiting()  # no call is left waiting
     assert all(loop.signatures for loop in hand_markers._LOOPS)
     p = hand_markers.digit_points(hand.thumb.record, True, [1], np.zeros((1, 3)),
                                   np.zeros((1, 5)))[0]
@@ -254,11 +254,25 @@ def test_compile_ahead_without_its_process_compiles_here(hand, monkeypatch):
 def test_a_call_waits_for_the_process_a_bounded_time(hand, monkeypatch):
     import threading
 
-    monkeypatch.setattr(hand_markers, "AHEAD_TIMEOUT", 0.01)
-    monkeypatch.setitem(hand_markers._AHEAD, hand_markers._points_loop, threading.Event())
+    from condyle.kernels import ahead
+
+    monkeypatch.setattr(ahead, "AHEAD_TIMEOUT", 0.01)
+    monkeypatch.setitem(ahead._PENDING, hand_markers._points_loop, threading.Event())
     p = hand_markers.digit_points(hand.thumb.record, True, [1], np.zeros((1, 3)),
                                   np.zeros((1, 5)))[0]  # never told: compiled (or loaded) here
     assert np.isfinite(p).all()
+
+
+@pytest.mark.parametrize("loops", [("_points_loop",), ("_solve_loop",)])
+def test_compile_here_compiles_the_loops_named(loops):
+    # (what one process of compile_ahead runs: the names it says are those it was given)
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        hand_markers.compile_here(say=True, loops=loops)
+    assert out.getvalue().split() == list(loops)
 
 
 @pytest.mark.slow

@@ -2,15 +2,23 @@
 
 Every kernel of :mod:`condyle.kernels` is written once, as a *factory*: a
 function that takes a :class:`Backend` (the primitives that differ between
-array and scalar code: ``jit``, ``where``, ``any_``, ``not_``, ``clip``) and
-returns the kernel's functions built on them. :func:`Backend.get` builds a
-factory once per back end:
+array and scalar code: ``jit``, ``call``, ``where``, ``any_``, ``not_``,
+``clip``) and returns the kernel's functions built on them. :func:`Backend.get`
+builds a factory once per back end:
 
 * :data:`NUMPY`: the functions run on numpy arrays, vectorised over a batch
   (``where`` is :func:`numpy.where`); used where numba is missing, or asked for;
 * :func:`compiled`: the very same source compiled for scalars (``where`` is a
   conditional expression) and inlined into per-pose loops, which the
-  compiler vectorises (structure-of-arrays blocks, branch-free arithmetic).
+  compiler vectorises (structure-of-arrays blocks, branch-free arithmetic);
+* ``compiled(calls=True)``: the same, except that the functions a factory
+  marks ``call`` (a Rodrigues turn, a joint of the chain: big, and used many
+  times in one walk) are compiled once and called, not inlined at each use.
+  numba inlines by copying the callee's code into the caller and typing the
+  whole again: a walk with its eight turns inlined took most of the hand
+  markers' compile. Called, the loop is not vectorised across poses (the
+  calls stay calls), which costs nothing to a per-frame solve but would to
+  the FK loop: so the FK loops use the first, the hand's marker kernels this one.
 
 The per-pose loops themselves are decorated with :func:`entry`: compiled
 once and cached on disk, under a key made from the hash of every source file
@@ -109,13 +117,17 @@ class Backend:
     jit : callable
         Applied to every function a factory builds (identity for numpy; an
         inlined ``njit`` for numba).
+    call : callable, optional
+        Applied instead to the functions a factory marks as big enough to compile
+        once and call (default ``jit``: inlined as the others).
     where, any_, not_, clip : callable
         Select, any-true, logical not and clip, on arrays or on scalars.
     """
 
-    def __init__(self, name, jit, where, any_, not_, clip):
+    def __init__(self, name, jit, where, any_, not_, clip, call=None):
         self.name = name
         self.jit = jit
+        self.call = jit if call is None else call
         self.where = where
         self.any_ = any_
         self.not_ = not_
@@ -129,7 +141,7 @@ class Backend:
         return self._built[factory]
 
     def __repr__(self):
-        return f"Backend({self.name!r})"
+        return f"Backend({self.name!r}{', calls' if self.call is not self.jit else ''})"
 
 
 def _identity(func):
@@ -140,7 +152,8 @@ NUMPY = Backend("numpy", _identity, np.where, np.any, np.logical_not, np.clip)
 
 @functools.cache
 def _numba_parts():
-    """numba, imported now, and the pieces built on it: ``(Backend, entry, called)``."""
+    """numba, imported now, and the pieces built on it: ``(Backend, entry, called,
+    Backend with calls)``."""
     import numba
 
     inline = numba.njit(inline="always", fastmath=FASTMATH, error_model="numpy", nogil=True)
@@ -171,12 +184,17 @@ def _numba_parts():
         return cache.install(dispatcher, SOURCE_HASH, hashed)
 
     called = numba.njit(inline="never", fastmath=FASTMATH, error_model="numpy", nogil=True)
-    return Backend("numba", inline, where_nb, same_nb, not_nb, clip_nb), entry, called
+    parts = (where_nb, same_nb, not_nb, clip_nb)
+    return (Backend("numba", inline, *parts), entry, called,
+            Backend("numba", inline, *parts, call=called))
 
 
-def compiled():
-    """The compiled back end (numba imported on the first call), or None without numba."""
-    return _numba_parts()[0] if HAVE_NUMBA else None
+def compiled(calls=False):
+    """The compiled back end (numba imported on the first call), or None without numba.
+
+    With ``calls``, the one whose ``call`` functions are called, not inlined (see above).
+    """
+    return _numba_parts()[3 if calls else 0] if HAVE_NUMBA else None
 
 
 def entry(func):

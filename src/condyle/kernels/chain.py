@@ -55,10 +55,10 @@ PARALLEL_MIN = 2 * backend.CHUNK
 
 def build(b):
     """The chain's functions on back end ``b``: ``walk``, ``tip``, ``tip_jac``, ``points``."""
-    jit = b.jit
+    jit, call = b.jit, b.call
     _, _, contact_jet, _ = b.get(ellipse.build)
 
-    @jit
+    @call  # called where the back end calls (the hand's marker kernels), else inlined
     def joint(Y, Z, ch, sh, across, along, theta, length):
         # One F/E joint and its bone, from the proximal frame's origin (Y, Z) and
         # heading (ch, sh). Returns the contact point (Yo, Zo), the new heading, the

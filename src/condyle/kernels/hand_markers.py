@@ -11,7 +11,8 @@ batch of frames, in the digit's base frame:
   small-problem solver) against recorded points: the fit's per-frame stage
   and the hand's inverse kinematics (:mod:`condyle.ik.hand`);
 * :func:`compile_ahead` has their two compiled loops (one for every digit)
-  compiled in a process of their own, for a first fit to go on meanwhile.
+  compiled in processes of their own (:mod:`condyle.kernels.ahead`), for a
+  first fit to go on meanwhile.
 
 The thumb is walked by :mod:`condyle.kernels.spatial`'s compiled walk (its
 frames and, per angle, the joint's axis, pivot, slide and turn rate); a
@@ -34,20 +35,15 @@ pull ``wp (q - prior)`` toward a prior state, and a one-sided limit penalty
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import threading
-
 import numpy as np
 
 from ..errors import CondyleError
 from ..geometry import Geometry
-from . import backend, chain, ellipse
+from . import ahead, backend, chain, ellipse
 from . import thumb as thumb_chain
 from .backend import compiled, entry
 
-__all__ = ["AHEAD_TIMEOUT", "CHILD", "MAX_POINTS", "RULES", "compile_ahead", "compile_here",
+__all__ = ["CHILD", "MAX_POINTS", "RULES", "compile_ahead", "compile_here",
            "digit_points", "solve_digit"]
 
 #: Points per digit at most (a compiled problem's rows are fixed in size).
@@ -71,9 +67,13 @@ _NB = compiled()
 if _NB is not None:
     from .lm import make_solver
 
-    _thumb_walk = _NB.get(thumb_chain.build)[0]
-    _finger_walk = _NB.get(chain.build)[0]
-    _contact_jet = _NB.get(ellipse.build)[2]
+    # The walks built to call their turns and joints, not inline them: per frame, that
+    # costs the solve nothing, and it halves what the points compile (on a quiet machine
+    # about 7 s of CPU down to 4, the two loops together 12 to 9: benchmarks/cold.py).
+    _HB = compiled(calls=True)
+    _thumb_walk = _HB.get(thumb_chain.build)[0]
+    _finger_walk = _HB.get(chain.build)[0]
+    _contact_jet = _HB.get(ellipse.build)[2]
     _unpack = chain.unpack
     jit = _NB.jit
     # A digit's point and the residual are called, not inlined. numba inlines a callee
@@ -339,7 +339,7 @@ def digit_points(record, thumb, frames, offsets, q, workers=1):
     q = _own(q)
     g, loop = _digit(record, thumb, q.shape[1]), _points_loop
     fr, off = _points_args(frames, offsets)
-    _wait(loop)
+    ahead.wait(loop)
     n, k = q.shape[0], len(fr)
     p, P = np.empty((n, k, 3)), np.empty((n, k, 3))
     R, J = np.empty((n, k, 3, 3)), np.empty((n, k, 3, q.shape[1]))
@@ -380,7 +380,7 @@ def solve_digit(record, thumb, frames, offsets, targets, seen, prior, x0, *, cou
     x = np.array(x0, dtype=float, order="C")
     g, loop = _digit(record, thumb, x.shape[1]), _solve_loop
     fr, off = _points_args(frames, offsets)
-    _wait(loop)
+    ahead.wait(loop)
     n, k = len(targets), len(fr)
     data = np.concatenate([np.nan_to_num(np.asarray(targets, float)).reshape(n, 3 * k),
                            np.asarray(seen, float).reshape(n, k),
@@ -399,95 +399,54 @@ def solve_digit(record, thumb, frames, offsets, targets, seen, prior, x0, *, cou
 
 
 def compile_ahead(finger, thumb):
-    """Compile (or load) this module's two loops now, beside the caller.
+    """Compile (or load) this module's two loops now, beside the caller
+    (:func:`condyle.kernels.ahead.start`, :data:`CHILD`).
 
-    For a caller with work of its own to do before it needs them (the hand fit:
-    its data first, then the points, the solves later). numba's compiler is
-    Python, holding the interpreter's lock most of the time it runs: on a
-    thread it would take turns with the caller's own work. So the loops compile
-    in a process of their own (:data:`CHILD`, into the disk cache), the points'
-    loop first; a call of a loop waits until the process has it on disk, then
-    loads it. Should that process fail, the waiting call compiles the loop
-    itself. ``finger`` is a finger's :class:`~condyle.geometry.Geometry`,
-    ``thumb`` the thumb's record (only their types matter). Returns the thread
-    that watches the process (it loads the loops once the process is done), or
-    None where every loop is ready (:func:`condyle.kernels.backend.ready`) or
-    numba is missing.
+    On two cores or more each loop compiles in its process: the solve loop no longer
+    waits for the points' one (on a cold first hand fit it was ready 3-5 s sooner).
+    ``finger`` is a finger's :class:`~condyle.geometry.Geometry`, ``thumb`` the
+    thumb's record (only their types matter). Returns the thread that watches the
+    processes (it loads the loops here once they are done), or None where every
+    loop is ready (:func:`condyle.kernels.backend.ready`) or numba is missing.
     """
     if _NB is None or all(backend.ready(loop) for loop in _LOOPS):
         return None
     from . import cache  # lazy: kernels.cache only with numba
 
     cache.announce(_points_loop)  # what compiles elsewhere is said here
-    for loop in _LOOPS:
-        _AHEAD[loop] = threading.Event()
-    thread = threading.Thread(target=_compile_beside, args=(finger, thumb), daemon=True,
-                              name="condyle-compile")
-    thread.start()
-    return thread
+    return ahead.start(_LOOPS, CHILD, lambda: compile_here(finger, thumb))
 
 
-#: The process :func:`compile_ahead` starts: it compiles the loops into the disk cache,
-#: saying each loop's name as it is there.
+#: The process :func:`compile_ahead` starts for the loops named ``{loops}``: it compiles
+#: them into the disk cache, saying each loop's name as it is there.
 CHILD = ("from condyle.kernels.hand_markers import compile_here; "
-         "compile_here(say=True)")
-#: Seconds a call waits at most for that process to have its loop on disk (then it
-#: compiles the loop itself: a process that hangs does not hang the caller).
-AHEAD_TIMEOUT = 600.0
-# The loops compile_ahead's process has not put on disk yet: their calls wait. A forked
-# child has no thread watching that process: its calls do not wait.
-_AHEAD: dict[object, threading.Event] = {}
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_AHEAD.clear)
+         "compile_here(say=True, loops={loops!r})")
 
 
-def _wait(loop):
-    event = _AHEAD.get(loop)
-    if event is not None:
-        event.wait(AHEAD_TIMEOUT)
-
-
-def _compile_beside(finger, thumb):
-    env = {**os.environ, "CONDYLE_COMPILE_NOTICE": "0",
-           "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-    try:
-        with subprocess.Popen([sys.executable, "-c", CHILD], env=env, text=True,
-                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                              stdin=subprocess.DEVNULL) as child:
-            for line in child.stdout:
-                loop = next((d for d in _LOOPS if d.py_func.__name__ == line.strip()), None)
-                if loop in _AHEAD:
-                    _AHEAD.pop(loop).set()
-    except OSError:  # pragma: no cover - no process: the calls compile here
-        pass
-    finally:
-        for loop in _LOOPS:
-            event = _AHEAD.pop(loop, None)
-            if event is not None:
-                event.set()
-    compile_here(finger, thumb)  # loaded from the disk cache (or, failing that, compiled)
-
-
-def compile_here(finger=None, thumb=None, say=False):
+def compile_here(finger=None, thumb=None, say=False, loops=None):
     """Compile (or load) the two loops in this process, the points' first.
 
     On one frame of arguments typed as every caller's (one signature a loop);
     ``finger`` and ``thumb`` as :func:`compile_ahead`'s (default: records of ones).
-    With ``say``, each loop's name is printed on stdout once it is ready.
+    With ``say``, each loop's name is printed on stdout once it is ready;
+    ``loops``, the names of the loops to compile (default both).
     """
     if finger is None:
         finger = Geometry(*(1.0,) * len(Geometry._fields))
     if thumb is None:
         thumb = (1.0,) * len(thumb_chain.THUMB_FIELDS)
+    names = {loop.py_func.__name__ for loop in _LOOPS} if loops is None else set(loops)
     try:
-        digit_points(finger, False, [1], np.zeros((1, 3)), np.zeros((1, 4)))
-        if say:
-            print(_points_loop.py_func.__name__, flush=True)
-        solve_digit(thumb, True, [1], np.zeros((1, 3)), np.zeros((1, 1, 3)),
-                    np.ones((1, 1), bool), np.zeros((1, 5)), np.zeros((1, 5)),
-                    limits=np.tile([-1.0, 1.0], (5, 1)), penalised=np.ones(5, bool),
-                    weights=(1.0, 1.0, 1.0))
-        if say:
-            print(_solve_loop.py_func.__name__, flush=True)
+        if _points_loop.py_func.__name__ in names:
+            digit_points(finger, False, [1], np.zeros((1, 3)), np.zeros((1, 4)))
+            if say:
+                print(_points_loop.py_func.__name__, flush=True)
+        if _solve_loop.py_func.__name__ in names:
+            solve_digit(thumb, True, [1], np.zeros((1, 3)), np.zeros((1, 1, 3)),
+                        np.ones((1, 1), bool), np.zeros((1, 5)), np.zeros((1, 5)),
+                        limits=np.tile([-1.0, 1.0], (5, 1)), penalised=np.ones(5, bool),
+                        weights=(1.0, 1.0, 1.0))
+            if say:
+                print(_solve_loop.py_func.__name__, flush=True)
     except Exception:  # pragma: no cover - the caller's own call compiles, or says why
         return

@@ -67,7 +67,7 @@ _COS, _SIN = len(THUMB_FIELDS), len(THUMB_FIELDS) + 1
 
 def build(b):
     """The thumb's functions on back end ``b``: ``walk``."""
-    jit = b.jit
+    jit, call = b.jit, b.call
     sincos, contact_frame, contact_jet = b.get(ellipse.build)[:3]
 
     @jit
@@ -77,7 +77,9 @@ def build(b):
                 r[0] * M[0][1] + r[1] * M[1][1] + r[2] * M[2][1],
                 r[0] * M[0][2] + r[1] * M[1][2] + r[2] * M[2][2])
 
-    @jit
+    # The turn and the shift are the walk's big repeated pieces: called, not inlined,
+    # where the back end calls (the hand's marker kernels: see kernels.backend).
+    @call
     def turn(R, ax, ay, az, c, s):
         # R times the rotation by (c, s) about the unit axis (ax, ay, az) (Rodrigues).
         k = 1.0 - c
@@ -86,7 +88,7 @@ def build(b):
              (az * ax * k - ay * s, az * ay * k + ax * s, c + az * az * k))
         return (row(R[0], M), row(R[1], M), row(R[2], M))
 
-    @jit
+    @call
     def shift(R, p, x, y, z):
         # The point p + R (x, y, z).
         return (p[0] + R[0][0] * x + R[0][1] * y + R[0][2] * z,
