@@ -2,6 +2,8 @@
 
 * :mod:`~condyle.kernels.backend`: the numpy/numba mechanism, the compiled
   cache keyed on the sources' hash, chunks and workers;
+* :mod:`~condyle.kernels.ahead`: loops compiled ahead by processes of their
+  own while the caller goes on (the hand fit's);
 * :mod:`~condyle.kernels.ellipse`: one elliptic joint, and a vectorisable sine,
   cosine and arctangent;
 * :mod:`~condyle.kernels.chain`: the finger's chain (tip, landmarks, frames and

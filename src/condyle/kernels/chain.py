@@ -110,7 +110,7 @@ def build(b):
                 ((d1[0], d2[0], d3[0], d4[0]), (d1[1], d2[1], d3[1], d4[1]),
                  (d1[2], d2[2], d3[2], d4[2])))
 
-    @jit
+    @call  # (the finger fit's per-frame residual calls it: see kernels.finger_fit)
     def points(g, t1, t2, t3, t4):
         # PIP centre, DIP centre and tip, each as point() gives it.
         mcp, pip, dip = walk(g, t2, t3, t4)

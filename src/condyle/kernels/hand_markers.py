@@ -67,9 +67,10 @@ _NB = compiled()
 if _NB is not None:
     from .lm import make_solver
 
-    # The walks built to call their turns and joints, not inline them: per frame, that
-    # costs the solve nothing, and it halves what the points compile (on a quiet machine
-    # about 7 s of CPU down to 4, the two loops together 12 to 9: benchmarks/cold.py).
+    # The walks built to call their turns, shifts, joints and contact jets, not inline
+    # them: per frame that costs the solves nothing measurable (benchmarks/compare.py), and
+    # the points' loop compiled in 3.0-4.3 s of CPU, not 7.2-9.0, both loops in 7.5-10.5 s,
+    # not 13.6-15.8 (one process, an empty cache, a loaded machine).
     _HB = compiled(calls=True)
     _thumb_walk = _HB.get(thumb_chain.build)[0]
     _finger_walk = _HB.get(chain.build)[0]
