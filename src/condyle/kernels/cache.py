@@ -50,19 +50,19 @@ NOTICE = ("condyle: compiling its kernels once (about {seconds:.0f} s); later ru
 #: CPU seconds to compile each loop on an empty cache, by ``module.name``: as the first
 #: command that needs it compiles it (``benchmarks/cold.py``, two cores of an AMD EPYC; the
 #: finger fit's and the hand FK's loops alone, timed the same way by numba's compile events); the
-#: hand markers' solve loop beyond its points' loop, whose digit points it calls (compiled
-#: once a process, with whichever comes first).
+#: hand markers' two loops each alone, as each compiles in a process of its own
+#: (:func:`condyle.kernels.hand_markers.compile_ahead`; side by side on two cores).
 COMPILE_SECONDS = {
     "chain._fk_loop": 2.0,
-    "finger_fit._frames_loop": 29.2,
+    "finger_fit._frames_loop": 6.8,
     "ik.first_solve_loop": 18.1,
     "ik.lm_loop": 4.7,
     "ik.starts_loop": 5.7,
     "roots.all_roots_loop": 6.0,
     "roots.theta1_root_loop": 4.2,
     "spatial._hand_loop": 7.1,
-    "hand_markers._solve_loop": 8.0,
-    "hand_markers._points_loop": 9.7,
+    "hand_markers._solve_loop": 6.2,
+    "hand_markers._points_loop": 3.4,
 }
 #: Seconds a process waits at most for another one compiling a loop (then it compiles the
 #: loop itself: a process that hangs does not hang the others).
