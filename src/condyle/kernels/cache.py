@@ -243,7 +243,7 @@ def announce(dispatcher):
     """Say :data:`NOTICE` for ``dispatcher`` (a loop of :func:`install`), once a process.
 
     Called as a loop starts compiling here, or by a caller having it compiled elsewhere
-    (:func:`condyle.kernels.hand_markers.compile_ahead`, in a process of its own).
+    (:func:`condyle.kernels.hand_markers.compile_ahead`, in processes of their own).
     """
     if (not _SAID and id(dispatcher) in _LOOPS
             and os.environ.get("CONDYLE_COMPILE_NOTICE", "1") != "0"):
