@@ -58,7 +58,7 @@ def build(b):
     jit, call = b.jit, b.call
     _, _, contact_jet, _ = b.get(ellipse.build)
 
-    @call  # called where the back end calls (the hand's marker kernels), else inlined
+    @call  # called where the back end calls (the per-frame solves), else inlined
     def joint(Y, Z, ch, sh, across, along, theta, length):
         # One F/E joint and its bone, from the proximal frame's origin (Y, Z) and
         # heading (ch, sh). Returns the contact point (Yo, Zo), the new heading, the

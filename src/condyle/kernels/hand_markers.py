@@ -403,8 +403,8 @@ def compile_ahead(finger, thumb):
     """Compile (or load) this module's two loops now, beside the caller
     (:func:`condyle.kernels.ahead.start`, :data:`CHILD`).
 
-    On two cores or more each loop compiles in its process: the solve loop no longer
-    waits for the points' one (on a cold first hand fit it was ready 3-5 s sooner).
+    On two cores or more each loop compiles in its process: the solve loop does not
+    wait for the points' one.
     ``finger`` is a finger's :class:`~condyle.geometry.Geometry`, ``thumb`` the
     thumb's record (only their types matter). Returns the thread that watches the
     processes (it loads the loops here once they are done), or None where every
