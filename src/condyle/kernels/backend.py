@@ -18,8 +18,8 @@ builds a factory once per back end:
   whole again: a walk with its eight turns inlined took most of the hand
   markers' compile. Called, the loop is not vectorised across poses (the
   calls stay calls), which costs nothing to a per-frame solve but would to
-  the FK loop: so the FK and IK loops use the first, the per-frame solves (the
-  hand markers', the finger fit's) this one.
+  the FK loop: so the FK and IK loops use the first, the hand markers' per-frame
+  solves this one.
 
 The per-pose loops themselves are decorated with :func:`entry`: compiled
 once and cached on disk, under a key made from the hash of every source file

@@ -54,7 +54,7 @@ NOTICE = ("condyle: compiling its kernels once (about {seconds:.0f} s); later ru
 #: (:func:`condyle.kernels.hand_markers.compile_ahead`; side by side on two cores).
 COMPILE_SECONDS = {
     "chain._fk_loop": 2.0,
-    "finger_fit._frames_loop": 6.8,
+    "finger_fit._frames_loop": 29.2,
     "ik.first_solve_loop": 18.1,
     "ik.lm_loop": 4.7,
     "ik.starts_loop": 5.7,

@@ -58,7 +58,7 @@ def build(b):
     jit, call = b.jit, b.call
     _, _, contact_jet, _ = b.get(ellipse.build)
 
-    @call  # called where the back end calls (the per-frame solves), else inlined
+    @call  # called where the back end calls (the hand markers' kernels), else inlined
     def joint(Y, Z, ch, sh, across, along, theta, length):
         # One F/E joint and its bone, from the proximal frame's origin (Y, Z) and
         # heading (ch, sh). Returns the contact point (Yo, Zo), the new heading, the
@@ -110,7 +110,7 @@ def build(b):
                 ((d1[0], d2[0], d3[0], d4[0]), (d1[1], d2[1], d3[1], d4[1]),
                  (d1[2], d2[2], d3[2], d4[2])))
 
-    @call  # (the finger fit's per-frame residual calls it: see kernels.finger_fit)
+    @jit
     def points(g, t1, t2, t3, t4):
         # PIP centre, DIP centre and tip, each as point() gives it.
         mcp, pip, dip = walk(g, t2, t3, t4)

@@ -144,7 +144,7 @@ def build(b):
         inv_h = 1.0 / np.sqrt(h2)
         return r * s, r * c, normal_z * inv_h, normal_u * inv_h
 
-    @b.call  # called where the back end calls (the per-frame solves), else inlined
+    @b.call  # called where the back end calls (the hand markers' kernels), else inlined
     def contact_jet(across, along, theta):
         # contact_frame and the derivatives (du, dz, dphi) by theta, sharing the work.
         s, c, d2, r, normal_u, normal_z, h2 = parts(across, along, theta)

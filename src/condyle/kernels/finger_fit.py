@@ -55,10 +55,10 @@ _NB = compiled()
 
 if _NB is not None:
     _cholesky, _cho_solve, _ = _NB.get(build_linear)
-    # Built to call the chain's points, joints and contact jets, not inline them at each
-    # of the solver's three calls of the residual: the loop compiled in 7.7 s of CPU, not
-    # 26.4 s; the fit ran 1.03 times as long (benchmarks/compare.py, interval 0.94-1.09).
-    _, _solve_frame = compiled(calls=True).get(build_frame)
+    # Inlined throughout, not built on compiled(calls=True): calling the chain's points,
+    # joints and contact jets compiled the loop in 6-8 s of CPU, not 26 s, but the fit ran
+    # 1.07-1.28 times as long (benchmarks/compare.py, six rounds), a cost every fit pays.
+    _, _solve_frame = _NB.get(build_frame)
     unpack = chain.unpack
 
     @entry

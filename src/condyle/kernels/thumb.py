@@ -78,7 +78,7 @@ def build(b):
                 r[0] * M[0][2] + r[1] * M[1][2] + r[2] * M[2][2])
 
     # The turn and the shift are the walk's big repeated pieces: called, not inlined,
-    # where the back end calls (the per-frame solves: see kernels.backend).
+    # where the back end calls (the hand markers' kernels: see kernels.backend).
     @call
     def turn(R, ax, ay, az, c, s):
         # R times the rotation by (c, s) about the unit axis (ax, ay, az) (Rodrigues).
