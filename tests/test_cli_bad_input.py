@@ -252,8 +252,8 @@ def test_ctrl_c_inside_a_compilers_callback_is_delivered_again_outside_it():
 
     from condyle.cli import _interrupt
 
-    def frame(filename):
-        return SimpleNamespace(f_code=SimpleNamespace(co_filename=filename))
+    def frame(filename, back=None):
+        return SimpleNamespace(f_code=SimpleNamespace(co_filename=filename), f_back=back)
 
     callback = frame(os.path.join("site-packages", "llvmlite", "binding", "executionengine.py"))
     assert _interrupt._raise_interrupt(signal.SIGINT, callback) is None
@@ -263,6 +263,25 @@ def test_ctrl_c_inside_a_compilers_callback_is_delivered_again_outside_it():
         _interrupt._raise_interrupt(signal.SIGINT, frame(os.path.join("condyle", "cli", "x.py")))
     with pytest.raises(KeyboardInterrupt):
         _interrupt._raise_interrupt(signal.SIGINT, None)
+
+
+def test_ctrl_c_in_python_that_llvmlite_calls_is_delivered_again_outside_it():
+    # numba's event listener, run from the exit of llvmlite's lock inside a finalizer
+    # (ObjectRef.__del__), which would print the KeyboardInterrupt and swallow it.
+    from types import SimpleNamespace
+
+    from condyle.cli import _interrupt
+
+    def frame(filename, back=None):
+        return SimpleNamespace(f_code=SimpleNamespace(co_filename=filename), f_back=back)
+
+    finalizer = frame(os.path.join("site-packages", "llvmlite", "binding", "ffi.py"))
+    listener = frame(os.path.join("site-packages", "numba", "core", "event.py"), finalizer)
+    assert _interrupt._raise_interrupt(signal.SIGINT, listener) is None
+    assert _interrupt._DEFERRED.is_set()
+    _interrupt._DEFERRED.clear()
+    with pytest.raises(KeyboardInterrupt):
+        _interrupt._raise_interrupt(signal.SIGINT, frame("x.py", frame("y.py")))
 
 
 @pytest.mark.parametrize("entry", list(ENTRY_POINTS))

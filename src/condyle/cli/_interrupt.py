@@ -71,8 +71,15 @@ def _raise_interrupt(signum, frame):
 
 
 def _in_callback(frame):
-    # The code the signal interrupted is llvmlite's ctypes bindings (its callbacks).
-    return f"llvmlite{os.sep}binding" in frame.f_code.co_filename
+    # The code the signal interrupted runs within llvmlite's ctypes bindings: one of its
+    # callbacks, or Python they call (numba's compile-event listeners, from the exit of
+    # llvmlite's lock in a finalizer, ObjectRef.__del__, which prints an exception raised
+    # there and swallows it too). The stack is walked: the innermost frame may be numba's.
+    while frame is not None:
+        if f"llvmlite{os.sep}binding" in frame.f_code.co_filename:
+            return True
+        frame = frame.f_back
+    return False
 
 
 def _watch(sock, done, say):
